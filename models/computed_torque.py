@@ -1,0 +1,195 @@
+"""Joint-space computed-torque laws for the five-bar (Six et al. 2017, §3-§4).
+
+Three laws share one signature (:func:`five_bar_torque`), selected by ``kind``:
+
+- ``"robust"`` — the paper's contribution. With ``A = U Σ Vᵀ`` (closed-form 2×2 SVD,
+  ``v1, v2`` right singular vectors, ``e1 ≥ e2``), ``1/κ = e2/e1``,
+  ``σ = σ(1/κ, ε)``, ``σ_s = σ(1/κ, ε_s)`` (eqs. 39, 52):
+
+  * platform acceleration, eq. (38) with ``M_ax = m I``, ``c_ax = 0``:
+    ``ẍ = −[v1v1ᵀ/e1² + (σ/e2² + (1 − σ)/(e2² + m²)) v2v2ᵀ] Aᵀ (B u + b)``
+    (the blend of ``A⁻¹ = (AᵀA)⁻¹Aᵀ`` and ``Ae⁺ = (AᵀA + m² v2v2ᵀ)⁻¹Aᵀ``; no division by
+    ``e2`` when ``σ = 0``);
+  * wrench, eq. (60): ``w_T2 = J_T2ᵀ (Z u + f(q̇_d)) − m ẍ``, ``J_T2 = B⁻¹A``;
+  * projected solve of ``J_T2ᵀ τ = w_T2`` (eqs. 49-52):
+    ``τ = B A [v1v1ᵀ/e1² + σ_s v2v2ᵀ/e2²] w_T2`` — the ``v2`` component of ``Vᵀ w_T2`` is
+    scaled by ``σ_s`` and dropped (not divided) when ``σ_s = 0``. This is the continuous
+    limit of eqs. (49)-(52); see :func:`models.parallel_robot.projected_type2_torque`.
+- ``"classical"`` — classical CTC, eq. (12)/(56) with ``A⁻¹`` everywhere (explicit 2×2
+  adjugate inverse, no projection). Blows up near a Type 2 singularity.
+- ``"pd"`` — decentralized PD with friction compensation, ``τ = Z(Kd ė + Kp e) + f(q̇_d)``
+  (the feed-forward ``q̈_d`` and the coupling are left out).
+
+Units: angles [rad], lengths [m], torques [N·m]. Friction is evaluated on the *desired*
+joint velocity (the sign of a measured one chatters at rest). All functions are
+scalar-generic (float, AutoDiffXd); on floats one call of the robust law costs a few µs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from models.five_bar import FiveBar
+from models.parallel_robot import check_threshold, proximity_blend
+from models.scalar import sqrt, symmetric_2x2_eigen, value_of
+
+CONTROLLER_KINDS = ("robust", "classical", "pd")
+
+
+class ComputedTorque(NamedTuple):
+    """Torque and diagnostics of one evaluation of a law.
+
+    ``torque`` [N·m] (2,); ``sigma``, ``sigma_s`` in [0, 1] (1 = classical model);
+    ``inverse_condition`` ``1/κ(A)``; ``kernel_direction`` unit ``ẋ_s`` (2,);
+    ``platform_acceleration`` the model's ``ẍ`` [m/s²] (2,); ``dropped_wrench`` the part of
+    ``v2ᵀ w_T2`` [N] removed by the projection, ``(1 − σ_s) v2ᵀ w_T2`` (0 for classical/PD).
+    """
+
+    torque: np.ndarray
+    sigma: float
+    sigma_s: float
+    inverse_condition: float
+    kernel_direction: np.ndarray
+    platform_acceleration: np.ndarray
+    dropped_wrench: float
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """Diagonal PD gains of eq. (55) from a natural frequency ω [rad/s] and a damping ratio
+    ζ: ``Kp = ω²``, ``Kd = 2ζω`` (error dynamics ``s² + Kd s + Kp``)."""
+
+    kp: float
+    kd: float
+
+    @classmethod
+    def from_natural_frequency(cls, natural_frequency: float, damping_ratio: float):
+        omega, zeta = float(natural_frequency), float(damping_ratio)
+        if not (math.isfinite(omega) and omega > 0.0):
+            raise ValueError(f"natural_frequency must be positive [rad/s], got {natural_frequency}")
+        if not (math.isfinite(zeta) and zeta > 0.0):
+            raise ValueError(f"damping_ratio must be positive, got {damping_ratio}")
+        return cls(kp=omega * omega, kd=2.0 * zeta * omega)
+
+
+def wrap_angle(angle):
+    """Wrap an angle difference to ``(−π, π]`` (floats and AutoDiffXd)."""
+    v = value_of(angle)
+    if -math.pi < v <= math.pi:
+        return angle
+    return angle - 2.0 * math.pi * math.floor((v + math.pi) / (2.0 * math.pi))
+
+
+def outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, gains: JointGains):
+    """Eq. (55): ``u = q̈_d + Kd (q̇_d − q̇) + Kp (q_d − q)`` [rad/s²] (angle error wrapped)."""
+    kp, kd = gains.kp, gains.kd
+    return (q_ddot_d[0] + kd * (q_dot_d[0] - q_dot[0]) + kp * wrap_angle(q_d[0] - q[0]),
+            q_ddot_d[1] + kd * (q_dot_d[1] - q_dot[1]) + kp * wrap_angle(q_d[1] - q[1]))
+
+
+def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d,
+                    epsilon: float = 0.1, epsilon_s: float = 0.1,
+                    friction_smoothing_velocity: float | None = None) -> ComputedTorque:
+    """Torque of the selected law at the estimated state ``(x, ẋ, q, q̇)`` for commanded
+    joint acceleration ``u`` (eq. 55) and desired joint velocity ``q̇_d`` (friction).
+
+    For ``kind="pd"`` pass ``u = Kd ė + Kp e`` (no feed-forward): the law is ``Z u + f``.
+    """
+    z1, z2 = robot.proximal_inertias
+    f1, f2 = robot.friction_terms(q_dot_d, friction_smoothing_velocity)
+    if kind == "pd":
+        zero = 0.0 * u[0]
+        return ComputedTorque(np.array([z1 * u[0] + f1, z2 * u[1] + f2]), 1.0, 1.0,
+                              math.nan, np.array([math.nan, math.nan]),
+                              np.array([math.nan, math.nan]), zero)
+    m = robot.end_effector_mass
+    r1x, r1y, r2x, r2y, b11, b22, bias1, bias2 = robot.loop_closure_terms(x, q, x_dot, q_dot)
+    if value_of(b11) == 0.0 or value_of(b22) == 0.0:
+        raise ValueError(f"computed torque undefined at a Type 1 singularity, x = "
+                         f"{[value_of(v) for v in x]}")
+    det = r1x * r2y - r1y * r2x
+    g1, g2 = b11 * u[0] + bias1, b22 * u[1] + bias2  # B u + b
+    lam_max, _, (c, s) = symmetric_2x2_eigen(r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y,
+                                             r1y * r1y + r2y * r2y)
+    e1_sq = lam_max
+    e1 = sqrt(e1_sq)
+    e2 = (det if value_of(det) >= 0.0 else -det) / e1  # accurate near the locus
+    inverse_condition = e2 / e1
+    if kind == "classical":
+        if value_of(det) == 0.0:
+            raise ZeroDivisionError("classical computed torque divides by det A = 0 "
+                                    f"at x = {[value_of(v) for v in x]}")
+        # ẍ = −A⁻¹ (B u + b), adjugate form.
+        xdd1 = -(r2y * g1 - r1y * g2) / det
+        xdd2 = -(r1x * g2 - r2x * g1) / det
+        w1, w2 = _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, z1 * u[0] + f1, z2 * u[1] + f2,
+                               m, xdd1, xdd2)
+        # τ = B A⁻ᵀ w (B diagonal).
+        mu1, mu2 = (r2y * w1 - r2x * w2) / det, (r1x * w2 - r1y * w1) / det
+        return ComputedTorque(np.array([b11 * mu1, b22 * mu2]), 1.0, 1.0, inverse_condition,
+                              np.array([-s, c]), np.array([xdd1, xdd2]), 0.0 * w1)
+    if kind != "robust":
+        raise ValueError(f"unknown controller kind {kind!r}; expected one of {CONTROLLER_KINDS}")
+    sigma = proximity_blend(inverse_condition, epsilon)
+    sigma_s = proximity_blend(inverse_condition, epsilon_s)
+    # Aᵀ (B u + b), then the blended inverse of eq. (38) in the singular basis.
+    h1, h2 = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2
+    p1, p2 = c * h1 + s * h2, -s * h1 + c * h2  # v1ᵀh, v2ᵀh
+    e2_sq = e2 * e2
+    k2 = 1.0 / (e2_sq + m * m)
+    if value_of(sigma) > 0.0:
+        k2 = sigma / e2_sq + (1.0 - sigma) * k2
+    a1, a2 = p1 / e1_sq, k2 * p2
+    xdd1, xdd2 = -(c * a1 - s * a2), -(s * a1 + c * a2)
+    w1, w2 = _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, z1 * u[0] + f1, z2 * u[1] + f2,
+                           m, xdd1, xdd2)
+    ws1, ws2 = c * w1 + s * w2, -s * w1 + c * w2  # Vᵀ w_T2
+    n1 = ws1 / e1_sq
+    n2 = sigma_s * ws2 / e2_sq if value_of(sigma_s) > 0.0 else 0.0 * ws2
+    y1, y2 = c * n1 - s * n2, s * n1 + c * n2  # (AᵀA)⁻¹ with projection, applied to w
+    mu1, mu2 = r1x * y1 + r1y * y2, r2x * y1 + r2y * y2  # μ = A y
+    return ComputedTorque(np.array([b11 * mu1, b22 * mu2]), sigma, sigma_s, inverse_condition,
+                          np.array([-s, c]), np.array([xdd1, xdd2]), (1.0 - sigma_s) * ws2)
+
+
+def _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, tau_a1, tau_a2, m, xdd1, xdd2):
+    """``w_T2 = Aᵀ B⁻¹ τ_a − m ẍ`` (eq. 60)."""
+    t1, t2 = tau_a1 / b11, tau_a2 / b22
+    return r1x * t1 + r2x * t2 - m * xdd1, r1y * t1 + r2y * t2 - m * xdd2
+
+
+@dataclass(frozen=True)
+class ControlLaw:
+    """A configured joint-space law: the controller's (possibly imperfect) robot model,
+    ``kind``, gains and thresholds, validated once. :meth:`torque` is the per-tick call."""
+
+    model: FiveBar
+    kind: str = "robust"
+    gains: JointGains = JointGains.from_natural_frequency(30.0, 1.0)
+    epsilon: float = 0.1
+    epsilon_s: float = 0.1
+    friction_smoothing_velocity: float | None = None
+
+    def __post_init__(self):
+        if self.kind not in CONTROLLER_KINDS:
+            raise ValueError(f"controller kind {self.kind!r} is not one of {CONTROLLER_KINDS}")
+        check_threshold("epsilon", self.epsilon)
+        check_threshold("epsilon_s", self.epsilon_s)
+        if self.gains.kp <= 0.0 or self.gains.kd <= 0.0:
+            raise ValueError(f"gains must be positive, got Kp={self.gains.kp}, Kd={self.gains.kd}")
+
+    def torque(self, *, x, x_dot, q, q_dot, q_d, q_dot_d, q_ddot_d) -> ComputedTorque:
+        """Eq. (55) then the selected inverse dynamics."""
+        if self.kind == "pd":
+            zero = (0.0 * q_ddot_d[0], 0.0 * q_ddot_d[1])
+            u = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, zero, self.gains)
+        else:
+            u = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
+        return five_bar_torque(self.model, kind=self.kind, x=x, x_dot=x_dot, q=q,
+                               q_dot=q_dot, u=u, q_dot_d=q_dot_d, epsilon=self.epsilon,
+                               epsilon_s=self.epsilon_s,
+                               friction_smoothing_velocity=self.friction_smoothing_velocity)

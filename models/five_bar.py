@@ -1,0 +1,496 @@
+"""The planar five-bar of Six et al. (2017): geometry, kinematics, singularities, dynamics.
+
+Conventions (``shared/DESIGN.md`` §3), horizontal plane, SI units:
+
+- Active joints ``q = (q11, q21)`` [rad]: absolute angles of the proximal links from the
+  x axis. Elbows ``E_i = A_i1 + l1_i (cos q_i, sin q_i)``. End-effector ``x = (x, y)`` [m]
+  with ``|x − E_i| = l2_i``.
+- Loop closure ``h_i = ½(|x − E_i|² − l2_i²) = 0`` gives ``A ẋ + B q̇ = 0`` (eq. 1) with row
+  i of ``A`` equal to ``(x − E_i)ᵀ`` and ``B = diag(−l1_i (x − E_i)·(−sin q_i, cos q_i))``,
+  and ``A ẍ + B q̈ + b = 0`` (eq. 26) with
+  ``b_i = |ẋ − l1_i q̇_i (−sin q_i, cos q_i)|² + l1_i q̇_i² (x − E_i)·(cos q_i, sin q_i)``.
+- Working mode (inverse-geometry branch) ``w``:
+  ``q_i = atan2(x − A_i1) + w_i acos((l1² + r² − l2²)/(2 l1 r))``; the paper uses ``(+1, −1)``.
+  Assembly mode (forward-geometry branch): ``sign det A``. Crossing a Type 2 singularity
+  flips the assembly mode; the working mode stays.
+- Type 2: ``det A = 0`` (distal links aligned), proximity ``1/κ(A)``. Type 1 (workspace
+  boundary): ``B_ii = 0`` (proximal and distal link of arm i aligned).
+- Dynamics with the identified base parameters (eq. 56): ``τ = Z q̈ + f − Bᵀλ``,
+  ``Aᵀλ = m ẍ``, friction (eq. 58) ``f = f_c ⊙ sign(q̇) + f_off`` [N·m].
+
+Every method runs on floats and on ``AutoDiffXd`` (closed-form 2×2 algebra, see
+:mod:`models.scalar`); the arrays they return have dtype ``float`` or ``object``.
+Angles from :meth:`FiveBar.inverse_geometry` lie in ``(−π, 2π)``; they are continuous over
+any path that keeps ``y`` above the base line (true for the paper's workspace).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from models.scalar import acos, atan2, cos, sin, sqrt, symmetric_2x2_eigen, tanh, value_of
+
+
+def _pair(values, name: str, kind=float) -> tuple:
+    try:
+        items = tuple(kind(v) for v in values)
+    except TypeError as error:
+        raise ValueError(f"{name} must be a pair of numbers, got {values!r}") from error
+    if len(items) != 2:
+        raise ValueError(f"{name} must have 2 entries, got {len(items)}: {values!r}")
+    if not all(math.isfinite(v) for v in items):
+        raise ValueError(f"{name} must be finite, got {values!r}")
+    return items
+
+
+@dataclass(frozen=True)
+class Type2Measures:
+    """Proximity to a Type 2 singularity at one configuration.
+
+    ``singular_values`` are ``(e_max, e_min)`` of ``A`` [m]; ``inverse_condition`` is
+    ``1/κ(A) = e_min/e_max`` (0 on the locus, 1 for an isotropic configuration);
+    ``kernel_direction`` is the unit right singular vector of ``e_min`` (``ẋ_s`` of eq. 35,
+    the uncontrolled platform direction on the locus); ``admissible_direction`` is its
+    perpendicular, the only platform acceleration direction allowed at the crossing
+    (criterion of Table 1 / eq. 59), oriented from elbow 1 towards elbow 2.
+    """
+
+    det_A: float
+    singular_values: tuple[float, float]
+    inverse_condition: float
+    kernel_direction: np.ndarray
+    admissible_direction: np.ndarray
+    assembly_mode: int
+
+
+@dataclass(frozen=True)
+class FiveBar:
+    """A planar five-bar robot: geometry and identified base dynamic parameters.
+
+    Fields (SI units): ``base_joints`` rows ``A11``, ``A21`` [m]; ``proximal_lengths``
+    ``l1_i`` [m]; ``distal_lengths`` ``l2_i`` [m]; ``working_mode`` ``(w1, w2)`` each ±1;
+    ``proximal_inertias`` ``(zz11R, zz21R)`` [kg·m²]; ``end_effector_mass`` ``m3R`` [kg];
+    ``coulomb_friction`` ``(fs11, fs21)`` [N·m]; ``friction_offsets`` ``(foff11, foff21)``
+    [N·m]; ``friction_smoothing_velocity`` [rad/s]: the plant replaces ``sign(q̇)`` by
+    ``tanh(q̇/v)`` with this ``v`` so integrators see a smooth right-hand side.
+    """
+
+    base_joints: tuple = ((-0.059, 0.0), (0.059, 0.0))
+    proximal_lengths: tuple = (0.09, 0.09)
+    distal_lengths: tuple = (0.09, 0.09)
+    working_mode: tuple = (1, -1)
+    proximal_inertias: tuple = (0.0133, 0.0142)
+    end_effector_mass: float = 0.537
+    coulomb_friction: tuple = (0.345, 0.430)
+    friction_offsets: tuple = (0.0855, 0.0)
+    friction_smoothing_velocity: float = 0.05
+
+    def __post_init__(self):
+        setattr_ = object.__setattr__
+        try:
+            rows = tuple(_pair(row, "base_joints row") for row in self.base_joints)
+        except TypeError as error:
+            raise ValueError(f"base_joints must be 2×2, got {self.base_joints!r}") from error
+        if len(rows) != 2:
+            raise ValueError(f"base_joints must have 2 rows (A11, A21), got {len(rows)}")
+        setattr_(self, "base_joints", rows)
+        for name in ("proximal_lengths", "distal_lengths", "proximal_inertias"):
+            values = _pair(getattr(self, name), name)
+            if min(values) <= 0.0:
+                raise ValueError(f"{name} must be positive, got {values}")
+            setattr_(self, name, values)
+        for name in ("coulomb_friction", "friction_offsets"):
+            setattr_(self, name, _pair(getattr(self, name), name))
+        if min(self.coulomb_friction) < 0.0:
+            raise ValueError(f"coulomb_friction must be non-negative, got {self.coulomb_friction}")
+        modes = _pair(self.working_mode, "working_mode")
+        if any(m not in (-1.0, 1.0) for m in modes):
+            raise ValueError(f"working_mode entries must be +1 or -1, got {self.working_mode}")
+        setattr_(self, "working_mode", tuple(int(m) for m in modes))
+        mass = float(self.end_effector_mass)
+        if not mass > 0.0:
+            raise ValueError(f"end_effector_mass must be positive, got {self.end_effector_mass}")
+        setattr_(self, "end_effector_mass", mass)
+        smoothing = float(self.friction_smoothing_velocity)
+        if not smoothing > 0.0:
+            raise ValueError(
+                f"friction_smoothing_velocity must be positive [rad/s], got {smoothing}")
+        setattr_(self, "friction_smoothing_velocity", smoothing)
+        (a1x, a1y), (a2x, a2y) = rows
+        base_distance = math.hypot(a2x - a1x, a2y - a1y)
+        reach = [p + d for p, d in zip(self.proximal_lengths, self.distal_lengths, strict=True)]
+        if base_distance >= reach[0] + reach[1]:
+            raise ValueError(
+                f"empty workspace: base joints {base_distance:.4g} m apart, arms reach only "
+                f"{reach[0]:.4g} + {reach[1]:.4g} m")
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def paper_prototype(cls) -> FiveBar:
+        """The paper's robot (DESIGN.md §3): base joints at ±0.059 m, all links 0.09 m,
+        working mode (+1, −1), base parameters of §4.1, friction of eq. (58)."""
+        return cls()
+
+    def with_model_scale(self, *, inertia=(1.0, 1.0), mass: float = 1.0,
+                         friction: float = 1.0) -> FiveBar:
+        """A copy whose dynamic parameters are scaled (a controller's imperfect model)."""
+        inertia = _pair(inertia, "inertia scale")
+        return replace(
+            self,
+            proximal_inertias=tuple(z * s for z, s in zip(self.proximal_inertias, inertia,
+                                                          strict=True)),
+            end_effector_mass=self.end_effector_mass * float(mass),
+            coulomb_friction=tuple(c * float(friction) for c in self.coulomb_friction),
+            friction_offsets=tuple(c * float(friction) for c in self.friction_offsets),
+        )
+
+    # ----------------------------------------------------------------- geometry
+    def elbows(self, q) -> np.ndarray:
+        """Elbow positions ``E_1``, ``E_2`` (rows) [m] for joint angles ``q``."""
+        (a1x, a1y), (a2x, a2y) = self.base_joints
+        l1a, l1b = self.proximal_lengths
+        return np.array([[a1x + l1a * cos(q[0]), a1y + l1a * sin(q[0])],
+                         [a2x + l1b * cos(q[1]), a2y + l1b * sin(q[1])]])
+
+    def reach_limits(self, arm: int) -> tuple[float, float]:
+        """Inner and outer radius [m] of arm ``arm``'s (0 or 1) annulus around its base."""
+        l1, l2 = self.proximal_lengths[arm], self.distal_lengths[arm]
+        return abs(l1 - l2), l1 + l2
+
+    def is_reachable(self, x) -> bool:
+        for arm in (0, 1):
+            r = math.hypot(value_of(x[0]) - self.base_joints[arm][0],
+                           value_of(x[1]) - self.base_joints[arm][1])
+            inner, outer = self.reach_limits(arm)
+            if not inner < r < outer:
+                return False
+        return True
+
+    def inverse_geometry(self, x, working_mode=None) -> np.ndarray:
+        """Joint angles ``q`` [rad] reaching end-effector point ``x`` [m].
+
+        ``working_mode`` (w1, w2) defaults to the robot's; any of the four may be asked
+        for. Raises ``ValueError`` naming the point when an arm cannot reach it.
+        """
+        modes = self.working_mode if working_mode is None else working_mode
+        q = []
+        for arm in (0, 1):
+            ax, ay = self.base_joints[arm]
+            l1, l2 = self.proximal_lengths[arm], self.distal_lengths[arm]
+            dx, dy = x[0] - ax, x[1] - ay
+            r = sqrt(dx * dx + dy * dy)
+            inner, outer = self.reach_limits(arm)
+            r_value = value_of(r)
+            if not inner < r_value < outer:
+                raise ValueError(
+                    f"point x = ({value_of(x[0]):.6g}, {value_of(x[1]):.6g}) m is out of reach "
+                    f"of arm {arm + 1}: its distance {r_value:.6g} m to A{arm + 1}1 lies "
+                    f"outside the open interval ({inner:.6g}, {outer:.6g}) m")
+            cos_elbow = (l1 * l1 + r * r - l2 * l2) / (2.0 * l1 * r)
+            q.append(atan2(dy, dx) + modes[arm] * acos(cos_elbow))
+        return np.array(q)
+
+    def forward_geometry_branches(self, q) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Both forward-geometry solutions ``(x_plus, x_minus, clamped)``.
+
+        ``x_plus`` has assembly mode +1 (``det A > 0``), ``x_minus`` has −1. When the two
+        distal circles miss each other (measurement noise near the singularity, or an
+        impossible ``q``) the intersection is *clamped*: the offset from the line of
+        elbows is set to zero, so both branches return the point of that line at the
+        radical-axis distance ``a = (l2_1² − l2_2² + d²)/(2d)`` from elbow 1, which is the
+        tangent point in the limit and the continuous extension of the two solutions.
+        ``clamped`` tells that this happened. Coincident elbows raise ``ValueError``.
+        """
+        (e1x, e1y), (e2x, e2y) = self.elbows(q)
+        l2a, l2b = self.distal_lengths
+        dx, dy = e2x - e1x, e2y - e1y
+        d2 = dx * dx + dy * dy
+        if value_of(d2) < 1e-24:
+            raise ValueError(f"coincident elbows at q = {np.asarray(q, dtype=float)}: "
+                             "forward geometry undefined")
+        d = sqrt(d2)
+        ex, ey = dx / d, dy / d
+        a = (l2a * l2a - l2b * l2b + d2) / (2.0 * d)
+        h2 = l2a * l2a - a * a
+        clamped = value_of(h2) <= 0.0
+        h = 0.0 * h2 if clamped else sqrt(h2)
+        mx, my = e1x + a * ex, e1y + a * ey
+        x_plus = np.array([mx - h * ey, my + h * ex])
+        x_minus = np.array([mx + h * ey, my - h * ex])
+        return x_plus, x_minus, clamped
+
+    def forward_geometry(self, q, assembly_mode: int) -> np.ndarray:
+        """End-effector point for joint angles ``q`` in assembly mode ±1 (= sign det A)."""
+        if assembly_mode not in (1, -1):
+            raise ValueError(f"assembly_mode must be +1 or -1, got {assembly_mode!r}")
+        x_plus, x_minus, _ = self.forward_geometry_branches(q)
+        return x_plus if assembly_mode == 1 else x_minus
+
+    # ----------------------------------------------------------------- kinematics
+    def arm_terms(self, x, q):
+        """Scalars shared by the kinematic matrices: ``(r1x, r1y, r2x, r2y, B11, B22)`` with
+        ``r_i = x − E_i`` [m] and ``B_ii`` [m²]. The per-tick fast path of the models."""
+        return self.loop_closure_terms(x, q)[:6]
+
+    def loop_closure_terms(self, x, q, x_dot=None, q_dot=None):
+        """One pass over the trigonometry for the per-tick callers:
+        ``(r1x, r1y, r2x, r2y, B11, B22, b1, b2)`` (``b`` = 0 without velocities)."""
+        (a1x, a1y), (a2x, a2y) = self.base_joints
+        l1a, l1b = self.proximal_lengths
+        c1, s1, c2, s2 = cos(q[0]), sin(q[0]), cos(q[1]), sin(q[1])
+        r1x, r1y = x[0] - a1x - l1a * c1, x[1] - a1y - l1a * s1
+        r2x, r2y = x[0] - a2x - l1b * c2, x[1] - a2y - l1b * s2
+        b11 = -l1a * (r1y * c1 - r1x * s1)
+        b22 = -l1b * (r2y * c2 - r2x * s2)
+        if x_dot is None:
+            return r1x, r1y, r2x, r2y, b11, b22, 0.0, 0.0
+        w1x, w1y = x_dot[0] + l1a * q_dot[0] * s1, x_dot[1] - l1a * q_dot[0] * c1
+        w2x, w2y = x_dot[0] + l1b * q_dot[1] * s2, x_dot[1] - l1b * q_dot[1] * c2
+        b1 = w1x * w1x + w1y * w1y + l1a * q_dot[0] * q_dot[0] * (r1x * c1 + r1y * s1)
+        b2 = w2x * w2x + w2y * w2y + l1b * q_dot[1] * q_dot[1] * (r2x * c2 + r2y * s2)
+        return r1x, r1y, r2x, r2y, b11, b22, b1, b2
+
+    def kinematic_matrices(self, x, q) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, B)`` of the first-order loop closure ``A ẋ + B q̇ = 0`` (eq. 1)."""
+        r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
+        zero = 0.0 * b11
+        return np.array([[r1x, r1y], [r2x, r2y]]), np.array([[b11, zero], [zero, b22]])
+
+    def bias_terms(self, x, q, x_dot, q_dot):
+        """``(b1, b2)`` of ``A ẍ + B q̈ + b = 0`` as scalars."""
+        return self.loop_closure_terms(x, q, x_dot, q_dot)[6:]
+
+    def acceleration_bias(self, x, q, x_dot, q_dot) -> np.ndarray:
+        """``b`` of the second-order loop closure ``A ẍ + B q̈ + b = 0`` (eq. 26) [m²/s²]."""
+        return np.array(self.bias_terms(x, q, x_dot, q_dot))
+
+    def joint_velocity(self, x, q, x_dot) -> np.ndarray:
+        """``q̇ = −B⁻¹ A ẋ`` [rad/s] (defined away from Type 1)."""
+        r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
+        self._check_type1(b11, b22, x)
+        return np.array([-(r1x * x_dot[0] + r1y * x_dot[1]) / b11,
+                         -(r2x * x_dot[0] + r2y * x_dot[1]) / b22])
+
+    def joint_acceleration(self, x, q, x_dot, q_dot, x_ddot) -> np.ndarray:
+        """``q̈ = −B⁻¹ (A ẍ + b)`` [rad/s²]."""
+        r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
+        self._check_type1(b11, b22, x)
+        b1, b2 = self.bias_terms(x, q, x_dot, q_dot)
+        return np.array([-(r1x * x_ddot[0] + r1y * x_ddot[1] + b1) / b11,
+                         -(r2x * x_ddot[0] + r2y * x_ddot[1] + b2) / b22])
+
+    def end_effector_velocity(self, x, q, q_dot) -> np.ndarray:
+        """``ẋ = −A⁻¹ B q̇`` [m/s]; raises ``ValueError`` at a Type 2 singularity, where the
+        component along ``ker A`` is not determined by ``q̇``."""
+        r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
+        det = r1x * r2y - r1y * r2x
+        scale = (r1x * r1x + r1y * r1y + r2x * r2x + r2y * r2y)
+        if abs(value_of(det)) <= 1e-12 * value_of(scale):
+            raise ValueError(f"ẋ is not observable from q̇ at the Type 2 singularity "
+                             f"x = {np.asarray(x, dtype=float)} (det A = {value_of(det):.3g})")
+        g1, g2 = -b11 * q_dot[0], -b22 * q_dot[1]
+        return np.array([(r2y * g1 - r1y * g2) / det, (r1x * g2 - r2x * g1) / det])
+
+    def inverse_geometry_jacobian(self, x, q=None) -> np.ndarray:
+        """``∂q/∂x = −B⁻¹ A`` (the IGM's Jacobian, ``J`` of DESIGN.md §3)."""
+        q = self.inverse_geometry(x) if q is None else q
+        r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
+        self._check_type1(b11, b22, x)
+        return np.array([[-r1x / b11, -r1y / b11], [-r2x / b22, -r2y / b22]])
+
+    # ----------------------------------------------------------------- singularities
+    def type2_measures(self, x, q) -> Type2Measures:
+        """det A, singular values, ``1/κ(A)``, kernel and admissible directions."""
+        r1x, r1y, r2x, r2y, _, _ = self.arm_terms(x, q)
+        det = r1x * r2y - r1y * r2x
+        lam_max, _, (c, s) = symmetric_2x2_eigen(r1x * r1x + r2x * r2x,
+                                                 r1x * r1y + r2x * r2y,
+                                                 r1y * r1y + r2y * r2y)
+        e_max = sqrt(lam_max)
+        e_min = (det if value_of(det) >= 0.0 else -det) / e_max
+        admissible = np.array([c, s])
+        if value_of(c * r1x + s * r1y) < 0.0:  # orient from elbow 1 towards elbow 2
+            admissible = -admissible
+        return Type2Measures(
+            det_A=det, singular_values=(e_max, e_min), inverse_condition=e_min / e_max,
+            kernel_direction=np.array([-admissible[1], admissible[0]]),
+            admissible_direction=admissible,
+            assembly_mode=1 if value_of(det) >= 0.0 else -1)
+
+    def det_A(self, x, q=None):
+        """``det A`` at ``x`` (``q`` from the inverse geometry when omitted) [m²]."""
+        q = self.inverse_geometry(x) if q is None else q
+        r1x, r1y, r2x, r2y, _, _ = self.arm_terms(x, q)
+        return r1x * r2y - r1y * r2x
+
+    def assembly_mode(self, x, q=None) -> int:
+        """Assembly mode ±1 = sign det A (0 exactly on the Type 2 locus)."""
+        return int(np.sign(value_of(self.det_A(x, q))))
+
+    def type1_proximity(self, x, q=None) -> float:
+        """``min_i |B_ii|/(l1_i l2_i)`` = sine of the smaller proximal–distal angle
+        (0 on the workspace boundary, a Type 1 singularity)."""
+        q = self.inverse_geometry(x) if q is None else q
+        _, _, _, _, b11, b22 = self.arm_terms(x, q)
+        (l1a, l1b), (l2a, l2b) = self.proximal_lengths, self.distal_lengths
+        return min(abs(value_of(b11)) / (l1a * l2a), abs(value_of(b22)) / (l1b * l2b))
+
+    def is_type1(self, x, q=None, tolerance: float = 1e-9) -> bool:
+        return self.type1_proximity(x, q) <= tolerance
+
+    def _check_type1(self, b11, b22, x):
+        if value_of(b11) == 0.0 or value_of(b22) == 0.0:
+            raise ValueError(f"Type 1 singularity (workspace boundary) at x = "
+                             f"{np.asarray([value_of(v) for v in x])}: B = diag("
+                             f"{value_of(b11):.3g}, {value_of(b22):.3g})")
+
+    def type2_locus(self, samples: int = 2000) -> list[np.ndarray]:
+        """Sampled Type 2 locus of the robot's working mode, as polylines (n×2 arrays).
+
+        On the locus both distal links lie on one line, so the elbows are
+        ``l2_1 + l2_2`` (links stretched) or ``|l2_1 − l2_2|`` (folded) apart; for each
+        ``q11`` both solutions ``q21`` are found and kept when the inverse geometry of the
+        working mode returns that very configuration.
+        """
+        l2a, l2b = self.distal_lengths
+        (a2x, a2y) = self.base_joints[1]
+        l1b = self.proximal_lengths[1]
+        polylines = []
+        for gap, sign_along in ((l2a + l2b, 1.0), (abs(l2a - l2b), -1.0)):
+            if gap < 1e-12:
+                continue
+            for branch in (1.0, -1.0):
+                points = []
+                for q1 in np.linspace(-math.pi, math.pi, samples):
+                    e1 = self.elbows((q1, 0.0))[0]
+                    vx, vy = e1[0] - a2x, e1[1] - a2y
+                    dist = math.hypot(vx, vy)
+                    c = (l1b * l1b + dist * dist - gap * gap) / (2.0 * l1b * dist)
+                    if dist < 1e-12 or abs(c) > 1.0:
+                        points.append(None)
+                        continue
+                    q2 = math.atan2(vy, vx) + branch * math.acos(c)
+                    e2 = self.elbows((q1, q2))[1]
+                    ux, uy = (e2[0] - e1[0]) / gap, (e2[1] - e1[1]) / gap
+                    x = np.array([e1[0] + sign_along * l2a * ux, e1[1] + sign_along * l2a * uy])
+                    try:
+                        q_igm = self.inverse_geometry(x)
+                    except ValueError:
+                        points.append(None)
+                        continue
+                    mismatch = np.abs(np.angle(np.exp(1j * (q_igm - (q1, q2)))))
+                    points.append(x if mismatch.max() < 1e-6 else None)
+                polylines.extend(_split_polylines(points))
+        return polylines
+
+    def workspace_boundary(self, samples: int = 720) -> list[np.ndarray]:
+        """Type 1 boundaries as polylines: arcs of each arm's reach circles
+        (``|x − A_i1| = l1_i ± l2_i``) lying inside the other arm's annulus."""
+        polylines = []
+        for arm in (0, 1):
+            cx, cy = self.base_joints[arm]
+            other = 1 - arm
+            ox, oy = self.base_joints[other]
+            inner_o, outer_o = self.reach_limits(other)
+            for radius in self.reach_limits(arm):
+                if radius < 1e-12:
+                    continue
+                points = []
+                for angle in np.linspace(-math.pi, math.pi, samples):
+                    px, py = cx + radius * math.cos(angle), cy + radius * math.sin(angle)
+                    r = math.hypot(px - ox, py - oy)
+                    points.append(np.array([px, py]) if inner_o <= r <= outer_o else None)
+                polylines.extend(_split_polylines(points))
+        return polylines
+
+    # ----------------------------------------------------------------- dynamics
+    def friction_torque(self, q_dot, smoothing_velocity: float | None = None) -> np.ndarray:
+        """Friction (eq. 58) [N·m]: ``f_c ⊙ sign(q̇) + f_off``. ``smoothing_velocity``
+        ``v > 0`` replaces ``sign`` by ``tanh(q̇/v)``; ``0`` keeps the exact sign; ``None``
+        uses :attr:`friction_smoothing_velocity`."""
+        return np.array(self.friction_terms(q_dot, smoothing_velocity))
+
+    def friction_terms(self, q_dot, smoothing_velocity: float | None = None):
+        v = self.friction_smoothing_velocity if smoothing_velocity is None else smoothing_velocity
+        (c1, c2), (o1, o2) = self.coulomb_friction, self.friction_offsets
+        if v > 0.0:
+            return c1 * tanh(q_dot[0] / v) + o1, c2 * tanh(q_dot[1] / v) + o2
+        s1 = np.sign(value_of(q_dot[0]))
+        s2 = np.sign(value_of(q_dot[1]))
+        return c1 * s1 + o1 + 0.0 * q_dot[0], c2 * s2 + o2 + 0.0 * q_dot[1]
+
+    def mass_matrix(self, x, q=None) -> np.ndarray:
+        """Inertia in end-effector coordinates ``M_x = m I + Jᵀ Z J``, ``J = −B⁻¹A``
+        [kg]; positive definite away from Type 1, regular through Type 2."""
+        jac = self.inverse_geometry_jacobian(x, q)
+        z = np.diag(self.proximal_inertias)
+        return self.end_effector_mass * np.eye(2) + jac.T @ z @ jac
+
+    def forward_dynamics(self, x, x_dot, tau) -> np.ndarray:
+        """End-effector acceleration ``ẍ`` [m/s²] for joint torques ``tau`` [N·m]:
+        ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f(q̇)) + Jᵀ Z B⁻¹ b`` with the smoothed friction.
+
+        Regular through Type 2 singularities. Raises ``ValueError`` at a Type 1
+        singularity (``B_ii = 0``), where end-effector coordinates break down.
+        """
+        q = self.inverse_geometry(x)
+        r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
+        self._check_type1(b11, b22, x)
+        # J = −B⁻¹ A (rows), q̇ = J ẋ.
+        j11, j12, j21, j22 = -r1x / b11, -r1y / b11, -r2x / b22, -r2y / b22
+        qd1 = j11 * x_dot[0] + j12 * x_dot[1]
+        qd2 = j21 * x_dot[0] + j22 * x_dot[1]
+        bias1, bias2 = self.bias_terms(x, q, x_dot, (qd1, qd2))
+        f1, f2 = self.friction_terms((qd1, qd2))
+        z1, z2 = self.proximal_inertias
+        m = self.end_effector_mass
+        # Joint-space generalized force: τ − f + Z B⁻¹ b, mapped by Jᵀ.
+        g1 = tau[0] - f1 + z1 * bias1 / b11
+        g2 = tau[1] - f2 + z2 * bias2 / b22
+        rhs1, rhs2 = j11 * g1 + j21 * g2, j12 * g1 + j22 * g2
+        m11 = m + z1 * j11 * j11 + z2 * j21 * j21
+        m12 = z1 * j11 * j12 + z2 * j21 * j22
+        m22 = m + z1 * j12 * j12 + z2 * j22 * j22
+        det = m11 * m22 - m12 * m12
+        return np.array([(m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det])
+
+    def inverse_dynamics(self, x, x_dot, x_ddot, smoothing_velocity: float | None = None):
+        """Classical inverse dynamics (eqs. 12/56) [N·m] for a planned end-effector motion:
+        ``τ = Z q̈ + f(q̇) − Bᵀλ`` with ``Aᵀλ = m ẍ``. Undefined on the Type 2 locus unless
+        the criterion holds; this form divides by ``det A`` and raises there."""
+        q = self.inverse_geometry(x)
+        q_dot = self.joint_velocity(x, q, x_dot)
+        q_ddot = self.joint_acceleration(x, q, x_dot, q_dot, x_ddot)
+        r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
+        det = r1x * r2y - r1y * r2x
+        if value_of(det) == 0.0:
+            raise ValueError(f"classical inverse dynamics is undefined on the Type 2 locus "
+                             f"(det A = 0 at x = {np.asarray(x, dtype=float)})")
+        m = self.end_effector_mass
+        w1, w2 = m * x_ddot[0], m * x_ddot[1]
+        # λ = A⁻ᵀ w.
+        lam1, lam2 = (r2y * w1 - r2x * w2) / det, (r1x * w2 - r1y * w1) / det
+        f1, f2 = self.friction_terms(q_dot, smoothing_velocity)
+        z1, z2 = self.proximal_inertias
+        return np.array([z1 * q_ddot[0] + f1 - b11 * lam1, z2 * q_ddot[1] + f2 - b22 * lam2])
+
+    def kinetic_energy(self, x, x_dot):
+        """``½ ẋᵀ M_x ẋ`` [J]."""
+        x_dot = np.asarray(x_dot)
+        return 0.5 * x_dot @ self.mass_matrix(x) @ x_dot
+
+
+def _split_polylines(points) -> list[np.ndarray]:
+    """Split a sampled curve with gaps (``None``) into polylines of at least 2 points."""
+    polylines, current = [], []
+    for p in list(points) + [None]:
+        if p is None:
+            if len(current) >= 2:
+                polylines.append(np.array(current))
+            current = []
+        else:
+            current.append(p)
+    return polylines

@@ -1,0 +1,92 @@
+"""Scalar-generic elementary functions and closed-form 2×2 algebra.
+
+Every function here accepts Python/NumPy floats and ``pydrake.autodiffutils.AutoDiffXd``
+(and returns the same kind), so the plant and the controller can be converted by
+Drake's ``Linearize``. Floats take the ``math`` route (about 50 ns a call, twenty
+times faster than ``np.sqrt`` on a scalar); AutoDiffXd takes its own methods.
+``np.linalg`` is never used: its routines refuse object arrays of AutoDiffXd.
+"""
+
+from __future__ import annotations
+
+import math
+
+_FLOAT_TYPES = (float, int)
+
+
+def is_float(value) -> bool:
+    """True for plain numbers (the fast path), False for AutoDiffXd and friends."""
+    return isinstance(value, _FLOAT_TYPES)
+
+
+def value_of(value) -> float:
+    """The float value of a scalar (AutoDiffXd → its value), for branching and messages."""
+    return float(value) if is_float(value) else value.value()
+
+
+def sqrt(value):
+    return math.sqrt(value) if is_float(value) else value.sqrt()
+
+
+def sin(value):
+    return math.sin(value) if is_float(value) else value.sin()
+
+
+def cos(value):
+    return math.cos(value) if is_float(value) else value.cos()
+
+
+def tanh(value):
+    return math.tanh(value) if is_float(value) else value.tanh()
+
+
+def acos(value):
+    return math.acos(value) if is_float(value) else value.acos()
+
+
+def atan2(y, x):
+    if is_float(y) and is_float(x):
+        return math.atan2(y, x)
+    if is_float(y):  # AutoDiffXd only defines atan2 as a method of the first argument.
+        y = x * 0.0 + y
+    return y.atan2(x)
+
+
+def sign(value) -> float:
+    """Sign as a float constant (derivative zero), 0 at 0."""
+    v = value_of(value)
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+
+
+def clamp(value, low: float, high: float):
+    v = value_of(value)
+    if v < low:
+        return low + 0.0 * value
+    if v > high:
+        return high + 0.0 * value
+    return value
+
+
+def symmetric_2x2_eigen(p, r, t):
+    """Eigen-decomposition of the symmetric matrix [[p, r], [r, t]].
+
+    Returns ``(lambda_max, lambda_min, (c, s))`` with ``(c, s)`` the unit eigenvector of
+    ``lambda_max``; the eigenvector of ``lambda_min`` is ``(-s, c)``. The angle form
+    ``½ atan2(2r, p − t)`` is continuous wherever the eigenvalues are distinct.
+    """
+    mean = 0.5 * (p + t)
+    half_gap = sqrt(0.25 * (p - t) * (p - t) + r * r)
+    angle = 0.5 * atan2(2.0 * r, p - t)
+    return mean + half_gap, mean - half_gap, (cos(angle), sin(angle))
+
+
+def singular_values_2x2(a11, a12, a21, a22):
+    """Singular values ``(s_max, s_min)`` of a 2×2 matrix from its determinant and
+    Frobenius norm: ``s_max ± s_min = sqrt(‖A‖_F² ± 2|det A|)``."""
+    frob2 = a11 * a11 + a12 * a12 + a21 * a21 + a22 * a22
+    det = a11 * a22 - a12 * a21
+    two_abs_det = 2.0 * det if value_of(det) >= 0.0 else -2.0 * det
+    plus = sqrt(frob2 + two_abs_det)
+    minus_sq = frob2 - two_abs_det
+    minus = sqrt(minus_sq) if value_of(minus_sq) > 0.0 else 0.0 * minus_sq
+    return 0.5 * (plus + minus), 0.5 * (plus - minus)

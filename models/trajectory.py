@@ -1,0 +1,369 @@
+"""Cartesian trajectories that cross the five-bar's Type 2 locus (paper §4.2, Table 2).
+
+A trajectory is a sequence of *legs*, each from rest at ``start`` to rest at ``end`` in
+``duration`` seconds. A leg with a :class:`Crossing` is made of three C² pieces:
+
+1. a fifth-degree polynomial per coordinate from rest at the start to the state of the
+   crossing segment at ``tsi = ts − half_window``;
+2. on ``[tsi, tso]`` a constant acceleration through the crossing point S at ``ts``:
+   ``x(t) = S + v_s (t − ts) + ½ a_s (t − ts)²`` (eq. 61);
+3. a fifth-degree polynomial from the state at ``tso`` to rest at the end.
+
+A leg without a crossing is one rest-to-rest quintic. The planner checks what the
+controller relies on, and refuses a plan with a message naming the value and the limit:
+
+- every sample is reachable and stays clear of Type 1 singularities (workspace boundary);
+- the crossing point lies on the Type 2 locus (distance reported, default limit 1 mm);
+- the criterion (Table 1, eq. 59): at the crossing the acceleration is orthogonal to
+  ``ker A``, i.e. parallel to the aligned distal links. The planner computes that
+  admissible direction itself; ``acceleration`` may be a vector (its angle to the
+  direction must be below ``criterion_tolerance_deg``) or a scalar magnitude along the
+  direction (oriented from elbow 1 towards elbow 2);
+- ``det A`` changes sign exactly once on a crossing leg, inside its window, and never on
+  a plain leg (the B→A velocity printed in Table 2 fails this: it crosses four times).
+
+Times are absolute in the evaluation methods; ``Crossing.time`` is relative to its leg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.five_bar import FiveBar
+
+
+@dataclass(frozen=True)
+class Crossing:
+    """Crossing of the Type 2 locus within a leg.
+
+    ``point`` S [m]; ``time`` ts [s] from the leg's start; ``half_window`` [s] so that the
+    constant-acceleration segment is ``[ts − half_window, ts + half_window]``;
+    ``velocity`` v_s [m/s]; ``acceleration`` a_s: a vector [m/s²] or a scalar magnitude
+    along the admissible direction.
+    """
+
+    point: tuple
+    time: float
+    half_window: float
+    velocity: tuple
+    acceleration: object
+
+
+@dataclass(frozen=True)
+class Leg:
+    start: tuple
+    end: tuple
+    duration: float
+    crossing: Crossing | None = None
+
+
+@dataclass(frozen=True)
+class PlannedCrossing:
+    """What the planner established about one crossing (absolute times)."""
+
+    leg: int
+    time: float
+    window: tuple[float, float]
+    point: np.ndarray
+    locus_point: np.ndarray
+    locus_distance: float
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    admissible_direction: np.ndarray
+    criterion_angle_deg: float
+    sign_change_time: float
+
+
+class TrajectoryError(ValueError):
+    """A planned trajectory that the robot or the controller cannot follow."""
+
+
+def paper_legs() -> list[Leg]:
+    """Table 2 as legs, with the B→A erratum of DESIGN.md §4 (velocity ``(0, +0.374)``)."""
+    s = (-0.048, 0.067)
+    return [
+        Leg(start=(0.0, 0.15), end=(0.0, 0.02), duration=0.7,
+            crossing=Crossing(point=s, time=0.35, half_window=0.1, velocity=(0.0, -0.374),
+                              acceleration=(2.0, 0.469))),
+        Leg(start=(0.0, 0.02), end=(0.0, 0.15), duration=0.7,
+            crossing=Crossing(point=s, time=0.45, half_window=0.1, velocity=(0.0, 0.374),
+                              acceleration=(1.0, 0.234))),
+    ]
+
+
+def quintic_coefficients(p0, v0, a0, p1, v1, a1, duration: float) -> np.ndarray:
+    """Coefficients ``c[k]`` (rows, k = 0..5) of ``p(τ) = Σ c_k τ^k`` on ``[0, T]`` matching
+    position, velocity and acceleration at both ends (vectors allowed)."""
+    p0, v0, a0, p1, v1, a1 = (np.asarray(v, float) for v in (p0, v0, a0, p1, v1, a1))
+    T = float(duration)
+    d = p1 - p0 - v0 * T - 0.5 * a0 * T**2
+    dv = v1 - v0 - a0 * T
+    da = a1 - a0
+    c3 = (10.0 * d - 4.0 * dv * T + 0.5 * da * T**2) / T**3
+    c4 = (-15.0 * d + 7.0 * dv * T - da * T**2) / T**4
+    c5 = (6.0 * d - 3.0 * dv * T + 0.5 * da * T**2) / T**5
+    return np.array([p0, v0, 0.5 * a0, c3, c4, c5])
+
+
+@dataclass(frozen=True)
+class _Piece:
+    t0: float
+    t1: float
+    coefficients: np.ndarray  # (degree+1, 2), in τ = t − t0
+
+    def evaluate(self, t: float):
+        tau = t - self.t0
+        c = self.coefficients
+        n = len(c)
+        p = c[n - 1]
+        v = (n - 1) * c[n - 1]
+        a = (n - 1) * (n - 2) * c[n - 1]
+        for k in range(n - 2, -1, -1):
+            p = p * tau + c[k]
+            if k >= 1:
+                v = v * tau + k * c[k]
+            if k >= 2:
+                a = a * tau + k * (k - 1) * c[k]
+        return p, v, a
+
+
+@dataclass
+class CrossingTrajectory:
+    """A validated multi-leg trajectory for ``robot``, evaluated at any absolute time.
+
+    Before ``t = 0`` and after the last leg the reference holds the rest point.
+    """
+
+    robot: FiveBar
+    legs: list
+    criterion_tolerance_deg: float = 1.0
+    locus_tolerance: float = 1e-3
+    type1_margin: float = 0.05
+    check_period: float = 5e-4
+    pieces: list = field(init=False, repr=False)
+    crossings: list = field(init=False)
+    leg_times: list = field(init=False)
+
+    def __post_init__(self):
+        if not self.legs:
+            raise TrajectoryError("a trajectory needs at least one leg")
+        self.pieces, self.crossings, self.leg_times = [], [], []
+        t = 0.0
+        previous_end = None
+        for index, leg in enumerate(self.legs):
+            start, end = _point(leg.start, f"leg {index + 1} start"), _point(leg.end,
+                                                                             f"leg {index + 1} end")
+            if previous_end is not None and np.linalg.norm(start - previous_end) > 1e-9:
+                raise TrajectoryError(
+                    f"leg {index + 1} starts at {start} but leg {index} ended at {previous_end}")
+            duration = float(leg.duration)
+            if not (math.isfinite(duration) and duration > 0.0):
+                raise TrajectoryError(f"leg {index + 1} duration must be positive, got "
+                                      f"{leg.duration}")
+            for name, p in (("start", start), ("end", end)):
+                if not self.robot.is_reachable(p):
+                    self.robot.inverse_geometry(p)  # raises with the arm and the limits
+            if leg.crossing is None:
+                self.pieces.append(_Piece(t, t + duration, quintic_coefficients(
+                    start, (0, 0), (0, 0), end, (0, 0), (0, 0), duration)))
+            else:
+                self._plan_crossing(index, leg, start, end, t, duration)
+            self.leg_times.append((t, t + duration))
+            t += duration
+            previous_end = end
+        self._check_path()
+
+    # ----------------------------------------------------------------- planning
+    def _plan_crossing(self, index, leg, start, end, t0, duration):
+        crossing = leg.crossing
+        label = f"leg {index + 1} crossing"
+        point = _point(crossing.point, f"{label} point")
+        ts, half = float(crossing.time), float(crossing.half_window)
+        if not half > 0.0:
+            raise TrajectoryError(f"{label}: half_window must be positive, got {half}")
+        if not (half < ts < duration - half):
+            raise TrajectoryError(
+                f"{label}: window [{ts - half:.4g}, {ts + half:.4g}] s must lie strictly "
+                f"inside the leg [0, {duration:.4g}] s")
+        if not self.robot.is_reachable(point):
+            self.robot.inverse_geometry(point)
+        locus_point = self.project_on_locus(point)
+        distance = float(np.linalg.norm(locus_point - point))
+        if distance > self.locus_tolerance:
+            raise TrajectoryError(
+                f"{label}: point {point} is {distance * 1e3:.3f} mm from the Type 2 locus "
+                f"(nearest locus point {locus_point}); limit {self.locus_tolerance * 1e3:.3f} mm")
+        measures = self.robot.type2_measures(locus_point, self.robot.inverse_geometry(locus_point))
+        direction = measures.admissible_direction
+        velocity = _point(crossing.velocity, f"{label} velocity")
+        if np.ndim(crossing.acceleration) == 0:
+            acceleration = float(crossing.acceleration) * direction
+            angle = 0.0
+        else:
+            acceleration = _point(crossing.acceleration, f"{label} acceleration")
+            norm = np.linalg.norm(acceleration)
+            if norm == 0.0:
+                angle = 0.0
+            else:
+                cosine = min(1.0, abs(float(acceleration @ direction)) / norm)
+                angle = math.degrees(math.acos(cosine))
+            if angle > self.criterion_tolerance_deg:
+                raise TrajectoryError(
+                    f"{label}: acceleration {acceleration} m/s² is {angle:.2f}° off the "
+                    f"admissible direction {direction} (criterion of eq. 59: ẍ ⊥ ker A at "
+                    f"the crossing); limit {self.criterion_tolerance_deg:.2f}°")
+        tsi, tso = t0 + ts - half, t0 + ts + half
+        window_piece = _Piece(tsi, tso, np.array([point - velocity * half
+                                                  + 0.5 * acceleration * half**2,
+                                                  velocity - acceleration * half,
+                                                  0.5 * acceleration]))
+        p_in, v_in, a_in = window_piece.evaluate(tsi)
+        p_out, v_out, a_out = window_piece.evaluate(tso)
+        self.pieces.append(_Piece(t0, tsi, quintic_coefficients(
+            start, (0, 0), (0, 0), p_in, v_in, a_in, tsi - t0)))
+        self.pieces.append(window_piece)
+        self.pieces.append(_Piece(tso, t0 + duration, quintic_coefficients(
+            p_out, v_out, a_out, end, (0, 0), (0, 0), t0 + duration - tso)))
+        self.crossings.append(PlannedCrossing(
+            leg=index, time=t0 + ts, window=(tsi, tso), point=point, locus_point=locus_point,
+            locus_distance=distance, velocity=velocity, acceleration=acceleration,
+            admissible_direction=direction, criterion_angle_deg=angle,
+            sign_change_time=math.nan))
+
+    def project_on_locus(self, point, iterations: int = 30) -> np.ndarray:
+        """Nearest point of the Type 2 locus (Newton steps on ``det A(x) = 0`` along its
+        gradient, central differences)."""
+        x = np.array(point, float)
+        step = 1e-7
+        for _ in range(iterations):
+            value = self.robot.det_A(x)
+            gradient = np.array([
+                (self.robot.det_A(x + (step, 0)) - self.robot.det_A(x - (step, 0))) / (2 * step),
+                (self.robot.det_A(x + (0, step)) - self.robot.det_A(x - (0, step))) / (2 * step)])
+            correction = value * gradient / (gradient @ gradient)
+            x = x - correction
+            if np.linalg.norm(correction) < 1e-13:
+                break
+        return x
+
+    def _check_path(self):
+        t_end = self.duration
+        times = np.union1d(np.arange(0.0, t_end, self.check_period),
+                           [p.t0 for p in self.pieces] + [t_end])
+        dets = np.empty(len(times))
+        for k, t in enumerate(times):
+            x = self.position(t)
+            try:
+                q = self.robot.inverse_geometry(x)
+            except ValueError as error:
+                raise TrajectoryError(f"at t = {t:.4f} s: {error}") from None
+            proximity = self.robot.type1_proximity(x, q)
+            if proximity < self.type1_margin:
+                raise TrajectoryError(
+                    f"at t = {t:.4f} s the path x = {x} comes within a Type 1 singularity "
+                    f"(workspace boundary): sin(proximal, distal) = {proximity:.4f} below the "
+                    f"margin {self.type1_margin}")
+            dets[k] = self.robot.det_A(x, q)
+        changes = np.nonzero(np.sign(dets[1:]) * np.sign(dets[:-1]) < 0)[0]
+        change_times = [self._bisect_sign_change(times[i], times[i + 1]) for i in changes]
+        planned = []
+        for index, (t0, t1) in enumerate(self.leg_times):
+            in_leg = [t for t in change_times if t0 <= t < t1]
+            crossing = next((c for c in self.crossings if c.leg == index), None)
+            expected = 0 if crossing is None else 1
+            if len(in_leg) != expected:
+                listed = ", ".join(f"{t:.4f}" for t in in_leg) or "none"
+                hint = (" (check the sign of the crossing velocity)" if expected else "")
+                raise TrajectoryError(
+                    f"leg {index + 1} crosses the Type 2 locus {len(in_leg)} times "
+                    f"(t = {listed} s), planned {expected}{hint}")
+            if crossing is not None:
+                t_change = in_leg[0]
+                if not crossing.window[0] <= t_change <= crossing.window[1]:
+                    raise TrajectoryError(
+                        f"leg {index + 1} crosses the Type 2 locus at t = {t_change:.4f} s, "
+                        f"outside its crossing window {crossing.window}")
+                planned.append(PlannedCrossing(**{**crossing.__dict__,
+                                                  "sign_change_time": t_change}))
+        self.crossings = planned
+        self.initial_assembly_mode = int(np.sign(dets[0]))
+        self.sign_change_times = change_times
+
+    def _bisect_sign_change(self, ta: float, tb: float) -> float:
+        fa = self.robot.det_A(self.position(ta))
+        for _ in range(50):
+            tm = 0.5 * (ta + tb)
+            fm = self.robot.det_A(self.position(tm))
+            if np.sign(fm) == np.sign(fa):
+                ta, fa = tm, fm
+            else:
+                tb = tm
+        return 0.5 * (ta + tb)
+
+    # ----------------------------------------------------------------- evaluation
+    @property
+    def duration(self) -> float:
+        return self.leg_times[-1][1]
+
+    @property
+    def crossing_times(self) -> list[float]:
+        """Times [s] at which the planned path crosses the Type 2 locus (sign of det A)."""
+        return [c.sign_change_time for c in self.crossings]
+
+    def _piece(self, t: float) -> _Piece:
+        for piece in self.pieces:
+            if t < piece.t1:
+                return piece
+        return self.pieces[-1]
+
+    def cartesian(self, t: float):
+        """``(x_d, ẋ_d, ẍ_d)`` [m, m/s, m/s²] at absolute time ``t``."""
+        if t <= 0.0:
+            return self.pieces[0].evaluate(0.0)[0], np.zeros(2), np.zeros(2)
+        if t >= self.duration:
+            return self.pieces[-1].evaluate(self.duration)[0], np.zeros(2), np.zeros(2)
+        return self._piece(t).evaluate(t)
+
+    def position(self, t: float) -> np.ndarray:
+        return self.cartesian(t)[0]
+
+    def joint(self, t: float):
+        """``(q_d, q̇_d, q̈_d)`` from the inverse geometry: ``q̇_d = −B⁻¹A ẋ_d``,
+        ``q̈_d = −B⁻¹(A ẍ_d + b)``."""
+        x, x_dot, x_ddot = self.cartesian(t)
+        q = self.robot.inverse_geometry(x)
+        q_dot = self.robot.joint_velocity(x, q, x_dot)
+        return q, q_dot, self.robot.joint_acceleration(x, q, x_dot, q_dot, x_ddot)
+
+    def assembly_mode(self, t: float) -> int:
+        """Planned assembly mode: the initial one, flipped at each planned crossing."""
+        flips = sum(1 for tc in self.sign_change_times if tc <= t)
+        return self.initial_assembly_mode * (-1) ** flips
+
+    def sample(self, times) -> dict:
+        """Arrays of the references at ``times``: keys ``t, x, x_dot, x_ddot, q, q_dot,
+        q_ddot, det_A, assembly_mode``."""
+        rows = {k: [] for k in ("x", "x_dot", "x_ddot", "q", "q_dot", "q_ddot", "det_A",
+                                "assembly_mode")}
+        for t in times:
+            x, xd, xdd = self.cartesian(t)
+            q, qd, qdd = self.joint(t)
+            for key, value in zip(rows, (x, xd, xdd, q, qd, qdd, self.robot.det_A(x, q),
+                                         self.assembly_mode(t)), strict=True):
+                rows[key].append(value)
+        return {"t": np.asarray(times, float), **{k: np.array(v) for k, v in rows.items()}}
+
+
+def paper_trajectory(robot: FiveBar | None = None) -> CrossingTrajectory:
+    """The paper's return trip A → B → A crossing S twice (Table 2 with the erratum)."""
+    return CrossingTrajectory(robot or FiveBar.paper_prototype(), paper_legs())
+
+
+def _point(value, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (2,) or not np.all(np.isfinite(array)):
+        raise TrajectoryError(f"{name} must be a finite 2-vector, got {value!r}")
+    return array
