@@ -168,7 +168,11 @@ class SimulationConfig:
 
 @dataclass
 class Scenario:
+    """One five-bar simulation. ``mechanism`` names the schema (other mechanisms, such as
+    the slotted five-bar of the LPJTS case, have schemas of their own)."""
+
     name: str = "paper"
+    mechanism: str = "five_bar"
     robot: RobotConfig = field(default_factory=RobotConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -214,6 +218,8 @@ class Scenario:
     def validate(self) -> CrossingTrajectory:
         """Check every value, then plan; returns the planned trajectory."""
         c, s, sim = self.controller, self.sensors, self.simulation
+        if self.mechanism != "five_bar":
+            raise ScenarioError(f"mechanism = {self.mechanism!r}: this schema is the five-bar's")
         if c.kind not in CONTROLLER_KINDS:
             raise ScenarioError(f"controller.kind = {c.kind!r} is not one of {CONTROLLER_KINDS}")
         _positive("controller.natural_frequency", c.natural_frequency, "rad/s")
