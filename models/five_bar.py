@@ -37,13 +37,17 @@ from models.scalar import acos, atan2, cos, sin, sqrt, symmetric_2x2_eigen, tanh
 def _pair(values, name: str, kind=float) -> tuple:
     try:
         items = tuple(kind(v) for v in values)
-    except TypeError as error:
+    except (TypeError, ValueError) as error:
         raise ValueError(f"{name} must be a pair of numbers, got {values!r}") from error
     if len(items) != 2:
         raise ValueError(f"{name} must have 2 entries, got {len(items)}: {values!r}")
     if not all(math.isfinite(v) for v in items):
         raise ValueError(f"{name} must be finite, got {values!r}")
     return items
+
+
+class Type1SingularityError(ValueError):
+    """The configuration reached (or came within a margin of) a Type 1 singularity."""
 
 
 @dataclass(frozen=True)
@@ -146,6 +150,27 @@ class FiveBar:
             coulomb_friction=tuple(c * float(friction) for c in self.coulomb_friction),
             friction_offsets=tuple(c * float(friction) for c in self.friction_offsets),
         )
+
+    DYNAMIC_PARAMETER_NAMES = ("zz11R", "zz21R", "m3R", "fs11", "fs21", "foff11", "foff21",
+                               "friction_smoothing_velocity")
+
+    def dynamic_parameter_vector(self) -> np.ndarray:
+        """The dynamic parameters as a vector, layout :attr:`DYNAMIC_PARAMETER_NAMES`
+        (kg·m², kg·m², kg, N·m ×4, rad/s): what a Drake block declares as numeric
+        Parameters."""
+        return np.array([*self.proximal_inertias, self.end_effector_mass,
+                         *self.coulomb_friction, *self.friction_offsets,
+                         self.friction_smoothing_velocity])
+
+    def with_dynamic_parameters(self, vector) -> FiveBar:
+        """A copy with the dynamic parameters of :meth:`dynamic_parameter_vector`."""
+        v = [value_of(p) for p in vector]
+        if len(v) != len(self.DYNAMIC_PARAMETER_NAMES):
+            raise ValueError(f"expected {len(self.DYNAMIC_PARAMETER_NAMES)} dynamic parameters "
+                             f"{self.DYNAMIC_PARAMETER_NAMES}, got {len(v)}")
+        return replace(self, proximal_inertias=(v[0], v[1]), end_effector_mass=v[2],
+                       coulomb_friction=(v[3], v[4]), friction_offsets=(v[5], v[6]),
+                       friction_smoothing_velocity=v[7])
 
     # ----------------------------------------------------------------- geometry
     def elbows(self, q) -> np.ndarray:
@@ -341,11 +366,16 @@ class FiveBar:
     def is_type1(self, x, q=None, tolerance: float = 1e-9) -> bool:
         return self.type1_proximity(x, q) <= tolerance
 
-    def _check_type1(self, b11, b22, x):
-        if value_of(b11) == 0.0 or value_of(b22) == 0.0:
-            raise ValueError(f"Type 1 singularity (workspace boundary) at x = "
-                             f"{np.asarray([value_of(v) for v in x])}: B = diag("
-                             f"{value_of(b11):.3g}, {value_of(b22):.3g})")
+    def _check_type1(self, b11, b22, x, margin: float = 0.0):
+        """Raise ``Type1SingularityError`` when ``|B_ii|/(l1_i l2_i) ≤ margin``."""
+        (l1a, l1b), (l2a, l2b) = self.proximal_lengths, self.distal_lengths
+        proximity = min(abs(value_of(b11)) / (l1a * l2a), abs(value_of(b22)) / (l1b * l2b))
+        if proximity <= margin:
+            raise Type1SingularityError(
+                f"Type 1 singularity (workspace boundary) at x = "
+                f"{np.asarray([value_of(v) for v in x])} m: sin(proximal, distal) = "
+                f"{proximity:.3g}, limit {margin:.3g} (B = diag({value_of(b11):.3g}, "
+                f"{value_of(b22):.3g}) m²)")
 
     def type2_locus(self, samples: int = 2000) -> list[np.ndarray]:
         """Sampled Type 2 locus of the robot's working mode, as polylines (n×2 arrays).
@@ -429,16 +459,17 @@ class FiveBar:
         z = np.diag(self.proximal_inertias)
         return self.end_effector_mass * np.eye(2) + jac.T @ z @ jac
 
-    def forward_dynamics(self, x, x_dot, tau) -> np.ndarray:
+    def forward_dynamics(self, x, x_dot, tau, type1_margin: float = 0.0) -> np.ndarray:
         """End-effector acceleration ``ẍ`` [m/s²] for joint torques ``tau`` [N·m]:
         ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f(q̇)) + Jᵀ Z B⁻¹ b`` with the smoothed friction.
 
-        Regular through Type 2 singularities. Raises ``ValueError`` at a Type 1
-        singularity (``B_ii = 0``), where end-effector coordinates break down.
+        Regular through Type 2 singularities. Raises :class:`Type1SingularityError` at a
+        Type 1 singularity (``B_ii = 0``, or within ``type1_margin`` of it, measured as in
+        :meth:`type1_proximity`), where end-effector coordinates break down.
         """
         q = self.inverse_geometry(x)
         r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
-        self._check_type1(b11, b22, x)
+        self._check_type1(b11, b22, x, type1_margin)
         # J = −B⁻¹ A (rows), q̇ = J ẋ.
         j11, j12, j21, j22 = -r1x / b11, -r1y / b11, -r2x / b22, -r2y / b22
         qd1 = j11 * x_dot[0] + j12 * x_dot[1]

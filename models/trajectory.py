@@ -114,20 +114,27 @@ class _Piece:
     t1: float
     coefficients: np.ndarray  # (degree+1, 2), in τ = t − t0
 
+    def __post_init__(self):
+        c = np.asarray(self.coefficients, float)
+        k = np.arange(len(c))[:, None]
+        # Horner tables per coordinate, highest degree first, as Python floats (fast path).
+        object.__setattr__(self, "_tables", tuple(
+            (c[::-1, axis].tolist(), (k[1:] * c[1:])[::-1, axis].tolist(),
+             (k[2:] * (k[2:] - 1) * c[2:])[::-1, axis].tolist()) for axis in (0, 1)))
+
     def evaluate(self, t: float):
         tau = t - self.t0
-        c = self.coefficients
-        n = len(c)
-        p = c[n - 1]
-        v = (n - 1) * c[n - 1]
-        a = (n - 1) * (n - 2) * c[n - 1]
-        for k in range(n - 2, -1, -1):
-            p = p * tau + c[k]
-            if k >= 1:
-                v = v * tau + k * c[k]
-            if k >= 2:
-                a = a * tau + k * (k - 1) * c[k]
-        return p, v, a
+        out = []
+        for table in self._tables:
+            values = []
+            for coefficients in table:
+                acc = 0.0
+                for c in coefficients:
+                    acc = acc * tau + c
+                values.append(acc)
+            out.append(values)
+        (px, vx, ax), (py, vy, ay) = out
+        return np.array([px, py]), np.array([vx, vy]), np.array([ax, ay])
 
 
 @dataclass
@@ -165,7 +172,7 @@ class CrossingTrajectory:
                                       f"{leg.duration}")
             for name, p in (("start", start), ("end", end)):
                 if not self.robot.is_reachable(p):
-                    self.robot.inverse_geometry(p)  # raises with the arm and the limits
+                    _raise_unreachable(self.robot, p, f"leg {index + 1} {name}")
             if leg.crossing is None:
                 self.pieces.append(_Piece(t, t + duration, quintic_coefficients(
                     start, (0, 0), (0, 0), end, (0, 0), (0, 0), duration)))
@@ -189,7 +196,7 @@ class CrossingTrajectory:
                 f"{label}: window [{ts - half:.4g}, {ts + half:.4g}] s must lie strictly "
                 f"inside the leg [0, {duration:.4g}] s")
         if not self.robot.is_reachable(point):
-            self.robot.inverse_geometry(point)
+            _raise_unreachable(self.robot, point, f"{label} point")
         locus_point = self.project_on_locus(point)
         distance = float(np.linalg.norm(locus_point - point))
         if distance > self.locus_tolerance:
@@ -362,8 +369,51 @@ def paper_trajectory(robot: FiveBar | None = None) -> CrossingTrajectory:
     return CrossingTrajectory(robot or FiveBar.paper_prototype(), paper_legs())
 
 
+def _raise_unreachable(robot: FiveBar, point, name: str):
+    """Raise a TrajectoryError with the inverse geometry's message (arm and limits)."""
+    try:
+        robot.inverse_geometry(point)
+    except ValueError as error:
+        raise TrajectoryError(f"{name}: {error}") from None
+    raise TrajectoryError(f"{name}: point {point} is out of reach")
+
+
 def _point(value, name: str) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if array.shape != (2,) or not np.all(np.isfinite(array)):
         raise TrajectoryError(f"{name} must be a finite 2-vector, got {value!r}")
     return array
+
+
+@dataclass
+class HoldPosition:
+    """A constant reference: the robot at rest at ``point`` (for regulation and for
+    linearization about an equilibrium). Same evaluation interface as
+    :class:`CrossingTrajectory`."""
+
+    robot: FiveBar
+    point: tuple
+    duration: float = 0.0
+
+    def __post_init__(self):
+        self.point = _point(self.point, "hold point")
+        self._q = self.robot.inverse_geometry(self.point)
+        self.initial_assembly_mode = self.robot.assembly_mode(self.point, self._q)
+        if self.initial_assembly_mode == 0:
+            raise TrajectoryError(f"hold point {self.point} lies on the Type 2 locus: the "
+                                  "assembly mode is undefined there")
+        self.crossings, self.sign_change_times = [], []
+
+    crossing_times = property(lambda self: [])
+
+    def cartesian(self, t: float):
+        return self.point.copy(), np.zeros(2), np.zeros(2)
+
+    def position(self, t: float) -> np.ndarray:
+        return self.point.copy()
+
+    def joint(self, t: float):
+        return self._q.copy(), np.zeros(2), np.zeros(2)
+
+    def assembly_mode(self, t: float) -> int:
+        return self.initial_assembly_mode

@@ -1,0 +1,123 @@
+"""The five-bar's dynamics as a continuous-time Drake system, in end-effector coordinates."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from models.five_bar import FiveBar
+from models.scalar import value_of
+
+
+@TemplateSystem.define("FiveBarPlant_")
+def FiveBarPlant_(T):
+    class Impl(LeafSystem_[T]):
+        """The planar five-bar robot (Six et al. 2017, eq. 56), simulated in end-effector
+        coordinates, which stay regular through Type 2 singularities.
+
+        .. pydrake_system::
+
+            name: FiveBarPlant
+            input_ports:
+            - actuation
+            output_ports:
+            - joint_state
+            - end_effector_state
+            - assembly_mode
+
+        Continuous state ``[x, y, ẋ, ẏ]`` [m, m/s]. Dynamics (DESIGN.md §3), with
+        ``J = −B⁻¹A`` (``q̇ = J ẋ``):
+        ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f(q̇)) + Jᵀ Z B⁻¹ b``, friction of eq. (58) with
+        ``sign`` smoothed as ``tanh(q̇/v)`` (``v = friction_smoothing_velocity``).
+
+        Ports: ``actuation`` ``τ = (τ11, τ21)`` [N·m]; ``joint_state``
+        ``[q11, q21, q̇11, q̇21]`` [rad, rad/s] (what the encoders see: inverse geometry of
+        the robot's working mode, ``q̇ = J ẋ``); ``end_effector_state`` ``[x, y, ẋ, ẏ]``;
+        ``assembly_mode`` ``[sign det A]`` (±1, 0 exactly on the locus). No output is
+        direct-feedthrough.
+
+        Numeric parameter 0: the dynamic parameters of
+        :meth:`models.five_bar.FiveBar.dynamic_parameter_vector` (a context may vary them;
+        on AutoDiffXd their values are used, without derivatives). The geometry is fixed
+        at construction.
+
+        Limits: raises :class:`models.five_bar.Type1SingularityError` when the state comes
+        within ``type1_margin`` (sine of a proximal–distal angle) of the workspace
+        boundary, and ``ValueError`` if it leaves the workspace: end-effector coordinates
+        break down there. Not designed for: gravity (horizontal plane), link flexibility.
+        """
+
+        def _construct(self, *, robot: FiveBar | None = None,
+                       initial_end_effector_position=(0.0, 0.15), type1_margin: float = 1e-3,
+                       converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            self.robot = robot or FiveBar.paper_prototype()
+            self.type1_margin = float(type1_margin)
+            self.initial_end_effector_position = tuple(float(v) for v in
+                                                       initial_end_effector_position)
+            self.robot.inverse_geometry(self.initial_end_effector_position)  # reachable?
+            self._robot_for = {}
+            self._parameter_index = self.DeclareNumericParameter(
+                BasicVector_[T](self.robot.dynamic_parameter_vector()))
+            self.DeclareContinuousState(
+                BasicVector_[T](np.array([*self.initial_end_effector_position, 0.0, 0.0])),
+                2, 2, 0)
+            self.DeclareVectorInputPort("actuation", 2)
+            self.DeclareVectorOutputPort("joint_state", 4, self._calc_joint_state,
+                                         prerequisites_of_calc={self.xc_ticket()})
+            self.DeclareVectorOutputPort("end_effector_state", 4, self._calc_end_effector_state,
+                                         prerequisites_of_calc={self.xc_ticket()})
+            self.DeclareVectorOutputPort("assembly_mode", 1, self._calc_assembly_mode,
+                                         prerequisites_of_calc={self.xc_ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, robot=other.robot,
+                            initial_end_effector_position=other.initial_end_effector_position,
+                            type1_margin=other.type1_margin, converter=converter)
+
+        # ------------------------------------------------------------- helpers
+        def robot_in(self, context) -> FiveBar:
+            """The robot with the context's dynamic parameters (cached by value)."""
+            values = context.get_numeric_parameter(self._parameter_index).CopyToVector()
+            values = tuple(values.tolist()) if values.dtype != object else tuple(
+                value_of(v) for v in values)
+            robot = self._robot_for.get(values)
+            if robot is None:
+                robot = self.robot.with_dynamic_parameters(values)
+                self._robot_for = {values: robot}
+            return robot
+
+        def SetEndEffectorState(self, context, position, velocity=(0.0, 0.0)):
+            """Set the continuous state from an end-effector point [m] and velocity [m/s]."""
+            self.robot.inverse_geometry(position)
+            context.SetContinuousState(np.concatenate([position, velocity]))
+
+        # ------------------------------------------------------------- dynamics
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            s = context.get_continuous_state_vector().CopyToVector().tolist()
+            tau = self.get_input_port(0).Eval(context).tolist()
+            robot = self.robot_in(context)
+            x, x_dot = s[:2], s[2:]
+            x_ddot = robot.forward_dynamics(x, x_dot, tau, type1_margin=self.type1_margin)
+            derivatives.get_mutable_vector().SetFromVector(
+                np.array([x_dot[0], x_dot[1], x_ddot[0], x_ddot[1]]))
+
+        def _calc_joint_state(self, context, output):
+            s = context.get_continuous_state_vector().CopyToVector().tolist()
+            x, x_dot = s[:2], s[2:]
+            q = self.robot.inverse_geometry(x)
+            q_dot = self.robot.joint_velocity(x, q, x_dot)
+            output.SetFromVector(np.array([q[0], q[1], q_dot[0], q_dot[1]]))
+
+        def _calc_end_effector_state(self, context, output):
+            output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
+
+        def _calc_assembly_mode(self, context, output):
+            s = context.get_continuous_state_vector().CopyToVector().tolist()
+            output.SetFromVector(np.array([float(self.robot.assembly_mode(s[:2]))]))
+
+    return Impl
+
+
+FiveBarPlant = FiveBarPlant_[None]

@@ -1,0 +1,140 @@
+"""End-effector state estimation from encoders: forward geometry selected by assembly mode."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from models.estimation import end_effector_velocity_estimate, select_branch
+from models.five_bar import FiveBar
+from models.parallel_robot import check_threshold
+from models.scalar import value_of
+
+
+@TemplateSystem.define("FiveBarStateEstimator_")
+def FiveBarStateEstimator_(T):
+    class Impl(LeafSystem_[T]):
+        """Estimates the end-effector state and the assembly mode from the joint encoders
+        (DESIGN.md §5, paper §3.4).
+
+        .. pydrake_system::
+
+            name: FiveBarStateEstimator
+            input_ports:
+            - measured_joint_state
+            - desired_end_effector_state
+            output_ports:
+            - estimated_state
+            - estimated_end_effector_state
+            - assembly_mode
+
+        Position: of the two forward-geometry solutions (circles of radius ``l2_i`` about
+        the elbows) the one nearest the *prediction* ``x_prev + (t − t_prev) ẋ_prev`` is
+        chosen, so the estimate follows the robot through a Type 2 crossing (the nearest
+        to ``x_prev`` would mirror back). Circles that miss each other (noise near the
+        singularity) are clamped to the tangent point, never NaN.
+
+        Velocity: ``ẋ = −A⁻¹B q̇`` with the component along ``ker A``, unobservable near the
+        locus, blended with the desired end-effector velocity's by ``σ(1/κ(A), ε)`` of
+        eq. (39) (:func:`models.estimation.end_effector_velocity_estimate`).
+
+        Ports: ``measured_joint_state`` ``[q; q̇]`` [rad, rad/s] (4);
+        ``desired_end_effector_state`` ``[x_d; ẋ_d]`` [m, m/s] (4);
+        ``estimated_state`` ``[q; q̇]`` (4), the measured joint state passed on for the
+        controller; ``estimated_end_effector_state`` ``[x; ẋ]`` (4); ``assembly_mode`` (1),
+        ±1. All outputs are direct-feedthrough.
+
+        ``period > 0``: discrete state ``[x_prev, ẋ_prev, t_prev, mode]`` (6) updated every
+        ``period`` and at initialization, where ``initial_assembly_mode`` picks the first
+        branch. ``period = 0`` (continuous-time analysis): stateless, the prediction is
+        the desired end-effector position (valid while tracking is reliable).
+        """
+
+        def _construct(self, *, robot: FiveBar | None = None, period: float = 0.001,
+                       initial_assembly_mode: int = 1, epsilon: float = 0.1, converter=None):
+            LeafSystem_[T].__init__(self, converter)
+            if initial_assembly_mode not in (1, -1):
+                raise ValueError(f"initial_assembly_mode must be +1 or -1, got "
+                                 f"{initial_assembly_mode!r}")
+            self.robot = robot or FiveBar.paper_prototype()
+            self.period = float(period)
+            if self.period < 0.0:
+                raise ValueError(f"period must be ≥ 0 s, got {period}")
+            self.initial_assembly_mode = int(initial_assembly_mode)
+            self.epsilon = check_threshold("epsilon", epsilon)
+            self.DeclareVectorInputPort("measured_joint_state", 4)
+            self.DeclareVectorInputPort("desired_end_effector_state", 4)
+            tickets = {self.all_input_ports_ticket()}
+            if self.period > 0.0:
+                initial = np.zeros(6)
+                initial[5] = self.initial_assembly_mode
+                self._memory = self.DeclareDiscreteState(BasicVector_[T](initial))
+                self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._remember)
+                self.DeclareInitializationDiscreteUpdateEvent(self._initialize)
+                tickets |= {self.xd_ticket(), self.time_ticket()}
+            self.DeclareVectorOutputPort(
+                "estimated_state", 4,
+                lambda context, output: output.SetFromVector(
+                    self.GetInputPort("measured_joint_state").Eval(context)),
+                prerequisites_of_calc={self.all_input_ports_ticket()})
+            # One evaluation of the estimate per context change, shared by both outputs.
+            self._estimate_cache = self.DeclareCacheEntry(
+                description="end-effector estimate [x, y, ẋ, ẏ, mode]",
+                value_producer=ValueProducer(
+                    allocate=lambda: AbstractValue.Make(np.zeros(5)),
+                    calc=lambda context, value: value.set_value(self._estimate(context))),
+                prerequisites_of_calc=tickets)
+            self.DeclareVectorOutputPort(
+                "estimated_end_effector_state", 4,
+                lambda context, output: output.SetFromVector(
+                    self._estimate_cache.Eval(context)[:4]),
+                prerequisites_of_calc={self._estimate_cache.ticket()})
+            self.DeclareVectorOutputPort(
+                "assembly_mode", 1,
+                lambda context, output: output.SetFromVector(
+                    self._estimate_cache.Eval(context)[4:]),
+                prerequisites_of_calc={self._estimate_cache.ticket()})
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, robot=other.robot, period=other.period,
+                            initial_assembly_mode=other.initial_assembly_mode,
+                            epsilon=other.epsilon, converter=converter)
+
+        def _estimate(self, context, prediction=None):
+            """``[x, y, ẋ, ẏ, mode]`` from the inputs and the remembered estimate."""
+            measured = self.GetInputPort("measured_joint_state").Eval(context).tolist()
+            desired = self.GetInputPort("desired_end_effector_state").Eval(context).tolist()
+            if prediction is None:
+                if self.period > 0.0:
+                    memory = context.get_discrete_state(self._memory).CopyToVector().tolist()
+                    elapsed = context.get_time() - memory[4]
+                    prediction = (memory[0] + elapsed * memory[2], memory[1] + elapsed * memory[3])
+                else:
+                    prediction = desired[:2]
+            q, q_dot = measured[:2], measured[2:]
+            x, mode, _ = select_branch(self.robot, q, prediction)
+            x_dot, _ = end_effector_velocity_estimate(self.robot, x, q, q_dot, desired[2:],
+                                                      self.epsilon)
+            return np.array([x[0], x[1], x_dot[0], x_dot[1], float(mode) + 0.0 * x[0]])
+
+        def _initialize(self, context, discrete_state):
+            measured = self.GetInputPort("measured_joint_state").Eval(context)
+            x = self.robot.forward_geometry(measured[:2], self.initial_assembly_mode)
+            self._store(context, discrete_state, self._estimate(context, prediction=x))
+
+        def _remember(self, context, discrete_state):
+            self._store(context, discrete_state, self._estimate_cache.Eval(context))
+
+        def _store(self, context, discrete_state, estimate):
+            discrete_state.set_value(np.array([*estimate[:4], context.get_time(), estimate[4]]))
+
+        def remembered_assembly_mode(self, context) -> int:
+            """The assembly mode kept in the state (period > 0)."""
+            return int(value_of(context.get_discrete_state(self._memory).CopyToVector()[5]))
+
+    return Impl
+
+
+FiveBarStateEstimator = FiveBarStateEstimator_[None]

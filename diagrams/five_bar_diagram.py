@@ -1,0 +1,136 @@
+"""The closed loop of the paper's experiment as one Drake Diagram, built from a scenario."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
+from blocks.five_bar_plant import FiveBarPlant
+from blocks.joint_encoder import JointEncoder
+from blocks.state_estimator import FiveBarStateEstimator
+from blocks.trajectory_source import FiveBarTrajectorySource
+from models.scenario import Scenario
+from models.trajectory import CrossingTrajectory, HoldPosition
+
+#: Logged signals: name → (subsystem, output port).
+LOGGED_SIGNALS = {
+    "joint_state": ("five_bar_plant", "joint_state"),
+    "end_effector_state": ("five_bar_plant", "end_effector_state"),
+    "assembly_mode": ("five_bar_plant", "assembly_mode"),
+    "measured_joint_state": ("joint_encoder", "measured_joint_state"),
+    "desired_state": ("trajectory_source", "desired_state"),
+    "desired_acceleration": ("trajectory_source", "desired_acceleration"),
+    "desired_end_effector_state": ("trajectory_source", "desired_end_effector_state"),
+    "planned_assembly_mode": ("trajectory_source", "planned_assembly_mode"),
+    "estimated_end_effector_state": ("state_estimator", "estimated_end_effector_state"),
+    "estimated_assembly_mode": ("state_estimator", "assembly_mode"),
+    "actuation": ("controller", "actuation"),
+    "demanded_actuation": ("controller", "demanded_actuation"),
+    "sigma": ("controller", "sigma"),
+    "sigma_s": ("controller", "sigma_s"),
+    "inverse_condition": ("controller", "inverse_condition"),
+}
+
+
+@dataclass
+class FiveBarClosedLoop:
+    """A built closed loop: the Diagram, its named subsystems and loggers."""
+
+    diagram: Diagram
+    scenario: Scenario
+    trajectory: CrossingTrajectory | HoldPosition
+    subsystems: dict = field(default_factory=dict)
+    loggers: dict = field(default_factory=dict)
+
+    def subsystem(self, name: str):
+        return self.diagram.GetSubsystemByName(name)
+
+
+def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=None,
+                           plant=None) -> FiveBarClosedLoop:
+    """Wire trajectory source → controller → plant → encoder → estimator → controller.
+
+    ``trajectory`` defaults to the scenario's plan (validated); a
+    :class:`models.trajectory.HoldPosition` regulates at a point. ``log_period`` [s]
+    defaults to the control period (1 ms when continuous). ``plant`` overrides the
+    plant system (it must have the ports of :class:`blocks.five_bar_plant.FiveBarPlant`);
+    by default the scenario's ``simulation.plant`` chooses.
+
+    Subsystem names: ``trajectory_source``, ``five_bar_plant``, ``joint_encoder``,
+    ``state_estimator``, ``controller``, and ``log_<signal>`` for each entry of
+    :data:`LOGGED_SIGNALS`.
+    """
+    trajectory = trajectory if trajectory is not None else scenario.validate()
+    robot = scenario.five_bar()
+    controller_config = scenario.controller
+    period = controller_config.period
+    start = trajectory.position(0.0)
+    builder = DiagramBuilder()
+    subsystems = {}
+
+    def add(system, name):
+        system.set_name(name)
+        subsystems[name] = builder.AddSystem(system)
+        return subsystems[name]
+
+    source = add(FiveBarTrajectorySource(trajectory=trajectory), "trajectory_source")
+    if plant is None:
+        plant = _make_plant(scenario, robot, start)
+    plant = add(plant, "five_bar_plant")
+    encoder = add(JointEncoder(period=period,
+                               counts_per_revolution=scenario.sensors.encoder_counts_per_revolution,
+                               delay_samples=scenario.sensors.delay_samples), "joint_encoder")
+    estimator = add(FiveBarStateEstimator(robot=robot, period=period,
+                                          initial_assembly_mode=trajectory.initial_assembly_mode,
+                                          epsilon=controller_config.epsilon), "state_estimator")
+    controller = add(SingularityRobustComputedTorqueController(
+        law=scenario.control_law(), period=period,
+        torque_limit=controller_config.torque_limit), "controller")
+
+    connect = builder.Connect
+    connect(plant.GetOutputPort("joint_state"), encoder.GetInputPort("joint_state"))
+    connect(encoder.GetOutputPort("measured_joint_state"),
+            estimator.GetInputPort("measured_joint_state"))
+    connect(source.GetOutputPort("desired_end_effector_state"),
+            estimator.GetInputPort("desired_end_effector_state"))
+    connect(estimator.GetOutputPort("estimated_state"), controller.GetInputPort("estimated_state"))
+    connect(estimator.GetOutputPort("estimated_end_effector_state"),
+            controller.GetInputPort("estimated_end_effector_state"))
+    connect(source.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
+    connect(source.GetOutputPort("desired_acceleration"),
+            controller.GetInputPort("desired_acceleration"))
+    connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
+
+    log_period = log_period or (period if period > 0.0 else 1e-3)
+    loggers = {}
+    for signal, (system_name, port_name) in LOGGED_SIGNALS.items():
+        logger = LogVectorOutput(subsystems[system_name].GetOutputPort(port_name), builder,
+                                 log_period)
+        logger.set_name(f"log_{signal}")
+        loggers[signal] = logger
+    diagram = builder.Build()
+    diagram.set_name(f"five_bar_closed_loop[{scenario.name}]")
+    return FiveBarClosedLoop(diagram=diagram, scenario=scenario, trajectory=trajectory,
+                             subsystems=subsystems, loggers=loggers)
+
+
+def _make_plant(scenario: Scenario, robot, start):
+    if scenario.simulation.plant == "multibody":
+        from diagrams.multibody_five_bar import build_multibody_five_bar
+
+        return build_multibody_five_bar(robot=robot, initial_end_effector_position=start)
+    return FiveBarPlant(robot=robot, initial_end_effector_position=start,
+                        type1_margin=scenario.simulation.type1_margin)
+
+
+def logged(closed_loop: FiveBarClosedLoop, context) -> dict:
+    """The logs as arrays: ``{"t": (n,), signal: (n, size)}`` (rows are samples)."""
+    data = {}
+    for signal, logger in closed_loop.loggers.items():
+        log = logger.FindLog(context)
+        data.setdefault("t", log.sample_times().copy())
+        data[signal] = log.data().T.copy()
+    return data

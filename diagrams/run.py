@@ -1,0 +1,94 @@
+"""Command line: simulate one scenario and write its results.
+
+    python -m diagrams.run [--scenario FILE.yaml] [--out DIR] [--no-figures] [--no-replay]
+
+Default scenario: the paper's (``models/scenarios/paper.yaml``); default output ``out/``.
+Writes ``metrics.json``, ``log.npz``, ``log.csv``, ``cartesian_path.png``,
+``time_series.png`` and ``replay.html`` (Meshcat recording), prints a summary, and exits
+with status 0 on success, 1 when the run did not succeed (diverged or missed a crossing),
+2 when the scenario is invalid (nothing simulated).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from models.scenario import PAPER_SCENARIO, ScenarioError, load_scenario
+
+SUMMARY_KEYS = (
+    ("success", "", "{}"), ("crossings", "", "{}"), ("crossing_times", "s", "{}"),
+    ("max_joint_error_rad", "rad", "{:.3g}"), ("rms_joint_error_rad", "rad", "{:.3g}"),
+    ("max_cartesian_error_m", "m", "{:.3g}"), ("peak_torque_Nm", "N·m", "{:.3g}"),
+    ("max_torque_jump_Nm", "N·m", "{:.3g}"), ("final_position_error_m", "m", "{:.3g}"),
+    ("failure", "", "{}"), ("wall_time_s", "s", "{:.3g}"),
+    ("simulated_time_s", "s", "{:.3g}"), ("real_time_factor", "", "{:.3g}"),
+)
+
+
+def summary_table(metrics: dict) -> str:
+    rows = []
+    for key, unit, fmt in SUMMARY_KEYS:
+        value = metrics.get(key)
+        if isinstance(value, list):
+            text = "[" + ", ".join(f"{v:.4f}" for v in value) + "]"
+        else:
+            try:
+                text = fmt.format(value)
+            except (TypeError, ValueError):
+                text = str(value)
+        rows.append(f"  {key:<24s} {text} {unit}".rstrip())
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m diagrams.run", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenario", type=Path, default=PAPER_SCENARIO,
+                        help="scenario YAML file (default: the paper's)")
+    parser.add_argument("--out", type=Path, default=Path("out"), help="output directory")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--no-replay", action="store_true", help="skip replay.html")
+    args = parser.parse_args(argv)
+    try:
+        result, paths = run_scenario_file(args.scenario, args.out, figures=not args.no_figures,
+                                          replay=not args.no_replay)
+    except ScenarioError as error:
+        print(f"invalid scenario: {error}", file=sys.stderr)
+        return 2
+    print(f"scenario {result.scenario.name!r} ({args.scenario}), controller "
+          f"{result.scenario.controller.kind}:")
+    print(summary_table(result.metrics))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0 if result.success else 1
+
+
+def run_scenario_file(path: Path, out_dir: Path, *, figures: bool = True,
+                      replay: bool = True):
+    """Load, validate, simulate and write one scenario file; returns (result, paths)."""
+    from diagrams.outputs import write_outputs
+    from diagrams.simulation import simulate
+
+    scenario = load_scenario(path)
+    scenario.validate()
+    result = simulate(scenario)
+    paths = write_outputs(result, out_dir, figures=figures)
+    if replay:
+        paths["replay"] = write_run_replay(result, Path(out_dir) / "replay.html")
+    return result, paths
+
+
+def write_run_replay(result, path: Path) -> Path:
+    """The Meshcat recording of a run (``replay.html``)."""
+    from diagrams.replay import write_replay_html
+
+    log = result.log
+    return write_replay_html(robot=result.scenario.five_bar(), times=log["t"],
+                             end_effector_positions=log["end_effector_state"][:, :2],
+                             desired_positions=log["desired_end_effector_state"][:, :2],
+                             path=path)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
