@@ -34,12 +34,14 @@ def JointEncoder_(T):
         - ``delay_samples = d``: the sample of ``d`` periods ago (``d = 0`` is direct
           feedthrough of the current sample; ``d ≥ 1`` is not).
 
-        Discrete state: the last ``d + 1`` samples ``[q; q̇]``, newest first, filled with
-        the initial sample at initialization.
+        Discrete state: the last ``d + 1`` samples ``[q; q̇]``, newest first. Its default
+        is ``initial_joint_state`` (the robot's start; other blocks' initialization events
+        read it before this block's own initialization refills it from the input).
         """
 
         def _construct(self, *, period: float = 0.001, counts_per_revolution: int = 0,
-                       delay_samples: int = 0, converter=None):
+                       delay_samples: int = 0, initial_joint_state=(0.0, 0.0, 0.0, 0.0),
+                       converter=None):
             LeafSystem_[T].__init__(self, converter)
             if counts_per_revolution < 0 or delay_samples < 0:
                 raise ValueError(f"counts_per_revolution = {counts_per_revolution} and "
@@ -47,6 +49,7 @@ def JointEncoder_(T):
             self.period = float(period)
             self.counts_per_revolution = int(counts_per_revolution)
             self.delay_samples = int(delay_samples)
+            self.initial_joint_state = tuple(float(v) for v in initial_joint_state)
             self.DeclareVectorInputPort("joint_state", 4)
             self.is_ideal = self.counts_per_revolution == 0 and self.delay_samples == 0
             if self.is_ideal:
@@ -59,8 +62,11 @@ def JointEncoder_(T):
             if not self.period > 0.0:
                 raise ValueError(f"a quantized or delayed encoder needs a sampling period > 0 "
                                  f"s, got {period}")
-            size = 4 * (self.delay_samples + 1)
-            self._buffer = self.DeclareDiscreteState(BasicVector_[T](np.zeros(size)))
+            initial = np.concatenate([quantize_angles(self.initial_joint_state[:2],
+                                                      self.counts_per_revolution),
+                                      self.initial_joint_state[2:]])
+            self._buffer = self.DeclareDiscreteState(
+                BasicVector_[T](np.tile(initial, self.delay_samples + 1)))
             self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._shift)
             self.DeclareInitializationDiscreteUpdateEvent(self._fill)
             tickets = {self.xd_ticket()}
@@ -72,7 +78,8 @@ def JointEncoder_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, period=other.period,
                             counts_per_revolution=other.counts_per_revolution,
-                            delay_samples=other.delay_samples, converter=converter)
+                            delay_samples=other.delay_samples,
+                            initial_joint_state=other.initial_joint_state, converter=converter)
 
         def _sample(self, context):
             sample = self.get_input_port().Eval(context)

@@ -48,12 +48,15 @@ def FiveBarStateEstimator_(T):
 
         ``period > 0``: discrete state ``[x_prev, ẋ_prev, t_prev, mode]`` (6) updated every
         ``period`` and at initialization, where ``initial_assembly_mode`` picks the first
-        branch. ``period = 0`` (continuous-time analysis): stateless, the prediction is
+        branch. Its default holds ``initial_end_effector_position`` at rest, so that other
+        blocks' initialization events (which read it before this block's own) see the
+        right branch. ``period = 0`` (continuous-time analysis): stateless, the prediction is
         the desired end-effector position (valid while tracking is reliable).
         """
 
         def _construct(self, *, robot: FiveBar | None = None, period: float = 0.001,
-                       initial_assembly_mode: int = 1, epsilon: float = 0.1, converter=None):
+                       initial_assembly_mode: int = 1, initial_end_effector_position=None,
+                       epsilon: float = 0.1, converter=None):
             LeafSystem_[T].__init__(self, converter)
             if initial_assembly_mode not in (1, -1):
                 raise ValueError(f"initial_assembly_mode must be +1 or -1, got "
@@ -63,12 +66,16 @@ def FiveBarStateEstimator_(T):
             if self.period < 0.0:
                 raise ValueError(f"period must be ≥ 0 s, got {period}")
             self.initial_assembly_mode = int(initial_assembly_mode)
+            self.initial_end_effector_position = (
+                None if initial_end_effector_position is None
+                else tuple(float(v) for v in initial_end_effector_position))
             self.epsilon = check_threshold("epsilon", epsilon)
             self.DeclareVectorInputPort("measured_joint_state", 4)
             self.DeclareVectorInputPort("desired_end_effector_state", 4)
             tickets = {self.all_input_ports_ticket()}
             if self.period > 0.0:
                 initial = np.zeros(6)
+                initial[:2] = self.initial_end_effector_position or (0.0, 0.0)
                 initial[5] = self.initial_assembly_mode
                 self._memory = self.DeclareDiscreteState(BasicVector_[T](initial))
                 self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._remember)
@@ -100,6 +107,7 @@ def FiveBarStateEstimator_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, robot=other.robot, period=other.period,
                             initial_assembly_mode=other.initial_assembly_mode,
+                            initial_end_effector_position=other.initial_end_effector_position,
                             epsilon=other.epsilon, converter=converter)
 
         def _estimate(self, context, prediction=None):

@@ -80,11 +80,14 @@ def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=No
     if plant is None:
         plant = _make_plant(scenario, robot, start)
     plant = add(plant, "five_bar_plant")
+    q_start = robot.inverse_geometry(start)
     encoder = add(JointEncoder(period=period,
                                counts_per_revolution=scenario.sensors.encoder_counts_per_revolution,
-                               delay_samples=scenario.sensors.delay_samples), "joint_encoder")
+                               delay_samples=scenario.sensors.delay_samples,
+                               initial_joint_state=(*q_start, 0.0, 0.0)), "joint_encoder")
     estimator = add(FiveBarStateEstimator(robot=robot, period=period,
                                           initial_assembly_mode=trajectory.initial_assembly_mode,
+                                          initial_end_effector_position=start,
                                           epsilon=controller_config.epsilon), "state_estimator")
     controller = add(SingularityRobustComputedTorqueController(
         law=scenario.control_law(), period=period,

@@ -300,4 +300,5 @@ def _positive(name: str, value, unit: str):
     except (TypeError, ValueError):
         ok = False
     if not ok:
-        raise ScenarioError(f"{name} = {value!r} must be positive{' [' + unit + ']' if unit else ''}")
+        suffix = f" [{unit}]" if unit else ""
+        raise ScenarioError(f"{name} = {value!r} must be positive{suffix}")

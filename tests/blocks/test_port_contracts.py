@@ -1,0 +1,95 @@
+"""Every block documents exactly the ports it declares, and direct feedthrough is as
+documented."""
+
+import re
+
+import pytest
+
+from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
+from blocks.five_bar_plant import FiveBarPlant
+from blocks.joint_encoder import JointEncoder
+from blocks.state_estimator import FiveBarStateEstimator
+from blocks.trajectory_source import FiveBarTrajectorySource
+from models.computed_torque import ControlLaw
+from models.five_bar import FiveBar
+from models.trajectory import paper_trajectory
+
+ROBOT = FiveBar.paper_prototype()
+
+
+def _ports_in_docstring(system_class):
+    doc = system_class.__doc__
+    block = doc.split(".. pydrake_system::", 1)[1]
+    ports = {"input_ports": [], "output_ports": []}
+    current = None
+    for line in block.splitlines()[1:]:
+        stripped = line.strip()
+        if stripped in ("input_ports:", "output_ports:"):
+            current = stripped[:-1]
+        elif stripped.startswith("- ") and current:
+            ports[current].append(stripped[2:])
+        elif stripped.startswith("name:"):
+            ports["name"] = stripped.split(":", 1)[1].strip()
+        elif stripped and current and not stripped.startswith("-"):
+            break
+    return ports
+
+
+def _declared(system):
+    return {"input_ports": [system.get_input_port(i).get_name()
+                            for i in range(system.num_input_ports())],
+            "output_ports": [system.get_output_port(i).get_name()
+                             for i in range(system.num_output_ports())]}
+
+
+BLOCKS = {
+    "plant": lambda: FiveBarPlant(robot=ROBOT),
+    "source": lambda: FiveBarTrajectorySource(trajectory=paper_trajectory(ROBOT)),
+    "encoder_ideal": lambda: JointEncoder(period=0.001),
+    "encoder_quantized": lambda: JointEncoder(period=0.001, counts_per_revolution=2**17),
+    "encoder_delayed": lambda: JointEncoder(period=0.001, delay_samples=2),
+    "estimator_sampled": lambda: FiveBarStateEstimator(robot=ROBOT, period=0.001),
+    "estimator_continuous": lambda: FiveBarStateEstimator(robot=ROBOT, period=0.0),
+    "controller_sampled": lambda: SingularityRobustComputedTorqueController(
+        law=ControlLaw(model=ROBOT), period=0.001),
+    "controller_continuous": lambda: SingularityRobustComputedTorqueController(
+        law=ControlLaw(model=ROBOT), period=0.0),
+}
+
+# (block, input, output, direct feedthrough?) as the docstrings state.
+FEEDTHROUGH = [
+    ("plant", "actuation", "joint_state", False),
+    ("plant", "actuation", "end_effector_state", False),
+    ("encoder_ideal", "joint_state", "measured_joint_state", True),
+    ("encoder_quantized", "joint_state", "measured_joint_state", True),
+    ("encoder_delayed", "joint_state", "measured_joint_state", False),
+    ("estimator_sampled", "measured_joint_state", "estimated_end_effector_state", True),
+    ("estimator_continuous", "measured_joint_state", "assembly_mode", True),
+    ("controller_sampled", "estimated_state", "actuation", False),
+    ("controller_continuous", "estimated_state", "actuation", True),
+    ("controller_continuous", "desired_acceleration", "sigma", True),
+]
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_docstring_ports_equal_declared_ports(name):
+    system = BLOCKS[name]()
+    documented = _ports_in_docstring(type(system))
+    declared = _declared(system)
+    assert documented["input_ports"] == declared["input_ports"]
+    assert documented["output_ports"] == declared["output_ports"]
+    assert re.match(r"^\w+$", documented["name"])
+
+
+@pytest.mark.parametrize("name, input_name, output_name, expected", FEEDTHROUGH)
+def test_direct_feedthrough_as_documented(name, input_name, output_name, expected):
+    system = BLOCKS[name]()
+    assert system.HasDirectFeedthrough(system.GetInputPort(input_name).get_index(),
+                                       system.GetOutputPort(output_name).get_index()) is expected
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_scalar_conversion_to_autodiff(name):
+    system = BLOCKS[name]()
+    converted = system.ToAutoDiffXd()
+    assert _declared(converted) == _declared(system)

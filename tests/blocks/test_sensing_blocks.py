@@ -1,0 +1,190 @@
+"""Trajectory source, encoder and estimator blocks against the model library."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from blocks.joint_encoder import JointEncoder
+from blocks.state_estimator import FiveBarStateEstimator
+from blocks.trajectory_source import FiveBarTrajectorySource
+from models.estimation import select_branch
+from models.five_bar import FiveBar
+from models.trajectory import paper_trajectory
+
+ROBOT = FiveBar.paper_prototype()
+TRAJECTORY = paper_trajectory(ROBOT)
+
+
+@pytest.mark.parametrize("t", [0.0, 0.2, 0.3486, 0.7, 1.2, 2.0])
+def test_trajectory_source_outputs_equal_the_plan(t):
+    source = FiveBarTrajectorySource(trajectory=TRAJECTORY)
+    context = source.CreateDefaultContext()
+    context.SetTime(t)
+    q, q_dot, q_ddot = TRAJECTORY.joint(t)
+    x, x_dot, x_ddot = TRAJECTORY.cartesian(t)
+    np.testing.assert_allclose(source.GetOutputPort("desired_state").Eval(context),
+                               np.concatenate([q, q_dot]), rtol=1e-14)
+    np.testing.assert_allclose(source.GetOutputPort("desired_acceleration").Eval(context), q_ddot)
+    np.testing.assert_allclose(source.GetOutputPort("desired_end_effector_state").Eval(context),
+                               np.concatenate([x, x_dot]))
+    np.testing.assert_allclose(
+        source.GetOutputPort("desired_end_effector_acceleration").Eval(context), x_ddot)
+    mode = source.GetOutputPort("planned_assembly_mode").Eval(context)[0]
+    flips = sum(tc <= t for tc in TRAJECTORY.crossing_times)
+    assert mode == TRAJECTORY.initial_assembly_mode * (-1) ** flips
+
+
+def _ramp_encoder_log(counts, delay, period=0.001, rate=(0.37, -0.21)):
+    """Encoder driven by a joint ramp q(t) = q0 + rate·t; returns (times, log)."""
+    builder = DiagramBuilder()
+    times = np.array([0.0, 1.0])
+    q0 = np.array([1.0, 2.0])
+    values = np.column_stack([np.concatenate([q0, rate]),
+                              np.concatenate([q0 + np.asarray(rate), rate])])
+    source = builder.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, values)))
+    source.set_name("ramp")
+    encoder = builder.AddSystem(JointEncoder(period=period, counts_per_revolution=counts,
+                                             delay_samples=delay,
+                                             initial_joint_state=(*q0, *rate)))
+    encoder.set_name("encoder")
+    builder.Connect(source.get_output_port(), encoder.GetInputPort("joint_state"))
+    logger = LogVectorOutput(encoder.GetOutputPort("measured_joint_state"), builder, period)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(0.05)
+    log = logger.FindLog(simulator.get_context())
+    return log.sample_times(), log.data().T, q0, np.asarray(rate)
+
+
+@pytest.mark.parametrize("counts", [0, 2**12, 2**17])
+@pytest.mark.parametrize("delay", [0, 1, 3])
+def test_encoder_quantizes_delays_and_differentiates(counts, delay):
+    period = 0.001
+    t, measured, q0, rate = _ramp_encoder_log(counts, delay, period)
+    later = t >= (delay + 1) * period + 1e-9
+    true_q = q0 + np.outer(t - delay * period, rate)
+    step = 2 * np.pi / counts if counts else 0.0
+    np.testing.assert_allclose(measured[later, :2], true_q[later], atol=step / 2 + 1e-12)
+    if counts:
+        ratio = measured[:, :2] / step
+        np.testing.assert_allclose(ratio, np.round(ratio), atol=1e-9)
+        # Backward difference: within one count per period of the true rate.
+        np.testing.assert_allclose(measured[later, 2:], np.tile(rate, (later.sum(), 1)),
+                                   atol=step / period + 1e-9)
+    else:
+        np.testing.assert_allclose(measured[later, 2:], np.tile(rate, (later.sum(), 1)))
+
+
+def _estimator_along_plan(period=0.001, duration=1.4):
+    """The estimator fed with the planned joint state (a robot tracking perfectly)."""
+    builder = DiagramBuilder()
+    source = builder.AddSystem(FiveBarTrajectorySource(trajectory=TRAJECTORY))
+    source.set_name("trajectory_source")
+    estimator = builder.AddSystem(FiveBarStateEstimator(
+        robot=ROBOT, period=period, initial_assembly_mode=TRAJECTORY.initial_assembly_mode,
+        initial_end_effector_position=TRAJECTORY.position(0.0)))
+    estimator.set_name("state_estimator")
+    builder.Connect(source.GetOutputPort("desired_state"),
+                    estimator.GetInputPort("measured_joint_state"))
+    builder.Connect(source.GetOutputPort("desired_end_effector_state"),
+                    estimator.GetInputPort("desired_end_effector_state"))
+    loggers = {name: LogVectorOutput(port, builder, period) for name, port in [
+        ("estimate", estimator.GetOutputPort("estimated_end_effector_state")),
+        ("mode", estimator.GetOutputPort("assembly_mode")),
+        ("desired", source.GetOutputPort("desired_end_effector_state")),
+        ("planned_mode", source.GetOutputPort("planned_assembly_mode"))]}
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(duration)
+    context = simulator.get_context()
+    logs = {name: logger.FindLog(context).data().T for name, logger in loggers.items()}
+    logs["t"] = loggers["mode"].FindLog(context).sample_times()
+    logs["memory_mode"] = estimator.remembered_assembly_mode(
+        estimator.GetMyContextFromRoot(context))
+    return logs
+
+
+@pytest.mark.slow
+def test_estimator_follows_the_robot_through_both_crossings():
+    logs = _estimator_along_plan()
+    t = logs["t"]
+    far = np.array([min(abs(tc - s) for tc in TRAJECTORY.crossing_times) > 0.01 for s in t])
+    np.testing.assert_allclose(logs["estimate"][far, :2], logs["desired"][far, :2], atol=1e-9)
+    np.testing.assert_allclose(logs["estimate"][far, 2:], logs["desired"][far, 2:], atol=1e-7)
+    np.testing.assert_array_equal(logs["mode"][far, 0], logs["planned_mode"][far, 0])
+    # Near the locus the estimate stays close (FGM conditioning), never NaN.
+    assert np.all(np.isfinite(logs["estimate"]))
+    assert np.max(np.linalg.norm(logs["estimate"][:, :2] - logs["desired"][:, :2], axis=1)) < 1e-4
+    assert logs["memory_mode"] == TRAJECTORY.assembly_mode(1.4)
+
+
+def test_nearest_previous_estimate_would_mirror_at_the_crossing():
+    """The failure the prediction-based choice avoids (DESIGN.md §5)."""
+    times = np.arange(0.25, 0.45, 0.001)
+    x_prev = TRAJECTORY.position(times[0])
+    naive_modes = []
+    for t in times:
+        q = TRAJECTORY.joint(t)[0]
+        x_prev, mode, _ = select_branch(ROBOT, q, x_prev)
+        naive_modes.append(mode)
+    assert naive_modes[0] == naive_modes[-1] == TRAJECTORY.initial_assembly_mode
+    assert TRAJECTORY.assembly_mode(times[-1]) == -TRAJECTORY.initial_assembly_mode
+
+
+@pytest.mark.parametrize("period", [0.0, 0.001])
+def test_estimator_away_from_the_locus_is_the_exact_forward_model(period):
+    x, x_dot = np.array([0.01, 0.12]), np.array([0.2, -0.1])
+    q = ROBOT.inverse_geometry(x)
+    q_dot = ROBOT.joint_velocity(x, q, x_dot)
+    estimator = FiveBarStateEstimator(robot=ROBOT, period=period,
+                                      initial_assembly_mode=ROBOT.assembly_mode(x),
+                                      initial_end_effector_position=x)
+    context = estimator.CreateDefaultContext()
+    estimator.GetInputPort("measured_joint_state").FixValue(context, np.concatenate([q, q_dot]))
+    estimator.GetInputPort("desired_end_effector_state").FixValue(
+        context, np.concatenate([x + 0.001, -x_dot]))  # wrong on purpose: unused here
+    estimate = estimator.GetOutputPort("estimated_end_effector_state").Eval(context)
+    np.testing.assert_allclose(estimate[:2], x, atol=1e-12)
+    np.testing.assert_allclose(estimate[2:], ROBOT.end_effector_velocity(x, q, q_dot), rtol=1e-10)
+    np.testing.assert_array_equal(estimator.GetOutputPort("estimated_state").Eval(context),
+                                  np.concatenate([q, q_dot]))
+
+
+def test_estimator_clamps_circles_that_miss_each_other():
+    crossing = TRAJECTORY.crossings[0]
+    q = ROBOT.inverse_geometry(crossing.locus_point) + np.array([0.002, -0.002])  # elbows apart
+    _, _, clamped = ROBOT.forward_geometry_branches(q)
+    assert clamped
+    estimator = FiveBarStateEstimator(robot=ROBOT, period=0.0)
+    context = estimator.CreateDefaultContext()
+    estimator.GetInputPort("measured_joint_state").FixValue(context, [*q, 0.1, -0.1])
+    estimator.GetInputPort("desired_end_effector_state").FixValue(
+        context, [*crossing.locus_point, *crossing.velocity])
+    estimate = estimator.GetOutputPort("estimated_end_effector_state").Eval(context)
+    assert np.all(np.isfinite(estimate))
+    assert np.linalg.norm(estimate[:2] - crossing.locus_point) < 1e-3
+    # At σ = 0 the kernel component of the velocity is the desired one.
+    kernel = ROBOT.type2_measures(estimate[:2], q).kernel_direction
+    assert estimate[2:] @ kernel == pytest.approx(crossing.velocity @ kernel, abs=1e-12)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(initial_assembly_mode=0), "initial_assembly_mode"),
+    (dict(period=-1.0), "period"),
+    (dict(epsilon=0.7), "epsilon"),
+])
+def test_estimator_bad_configuration(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        FiveBarStateEstimator(robot=ROBOT, **kwargs)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(counts_per_revolution=-1), "must be ≥ 0"),
+    (dict(period=0.0, delay_samples=1), "sampling period"),
+])
+def test_encoder_bad_configuration(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        JointEncoder(**kwargs)

@@ -1,0 +1,135 @@
+"""The paper's experiment end to end: robust CTC crosses twice, classical blows up, PD lags."""
+
+import json
+
+import numpy as np
+import pytest
+
+from diagrams.run import main
+from diagrams.simulation import simulate
+from models.scenario import ScenarioError, load_scenario
+
+PERTURBED = """
+name: perturbed
+controller: {model_scale: {inertia: [1.1, 1.1], mass: 0.9, friction: 0.8}}
+sensors: {encoder_counts_per_revolution: 131072, delay_samples: 1}
+"""
+
+
+@pytest.fixture(scope="module")
+def runs():
+    results = {}
+    for kind in ("robust", "classical", "pd"):
+        scenario = load_scenario()
+        scenario.controller.kind = kind
+        results[kind] = simulate(scenario)
+    results["perturbed"] = simulate(load_scenario(data=PERTURBED))
+    return results
+
+
+@pytest.mark.slow
+def test_robust_crosses_twice_with_bounded_smooth_torque(runs):
+    metrics = runs["robust"].metrics
+    assert metrics["success"] and metrics["failure"] is None
+    assert metrics["crossings"] == 2
+    np.testing.assert_allclose(metrics["crossing_times"], [0.35, 1.15], atol=0.01)
+    assert metrics["peak_torque_Nm"] < 3.0
+    assert metrics["max_torque_jump_Nm"] < 0.5  # friction feed-forward removed
+    assert max(metrics["leg_end_errors_m"]) < 5e-3
+    assert metrics["assembly_mode_estimate_errors"] == 0
+    log = runs["robust"].log
+    sigma = log["sigma"][:, 0]
+    assert sigma.min() == 0.0 and sigma.max() == 1.0  # the blending really engaged
+
+
+@pytest.mark.slow
+def test_classical_ctc_blows_up_at_the_crossing(runs):
+    metrics = runs["classical"].metrics
+    assert metrics["peak_demanded_torque_Nm"] > 10.0 or metrics["failure"] is not None
+    assert not metrics["success"]
+    # It failed at a crossing, not anywhere else, and the log up to then was kept.
+    log = runs["classical"].log
+    assert log["t"][-1] == pytest.approx(metrics["simulated_time_s"], abs=2e-3)
+    assert min(abs(metrics["simulated_time_s"] - t) for t in (0.35, 1.15)) < 0.02
+
+
+@pytest.mark.slow
+def test_pd_crosses_with_much_larger_error(runs):
+    pd, robust = runs["pd"].metrics, runs["robust"].metrics
+    assert pd["crossings"] == 2 and pd["failure"] is None
+    assert pd["max_joint_error_rad"] > 5 * robust["max_joint_error_rad"]
+    assert pd["rms_joint_error_rad"] > 5 * robust["rms_joint_error_rad"]
+
+
+@pytest.mark.slow
+def test_perturbed_model_and_sensors_still_succeed(runs):
+    metrics = runs["perturbed"].metrics
+    assert metrics["success"], metrics["failure"]
+    assert metrics["crossings"] == 2
+    assert metrics["peak_torque_Nm"] < 3.0
+
+
+BAD_SCENARIOS = [
+    ("controler: {kind: robust}", "unknown"),
+    ("trajectory: {legs: [{start: [0.0, 0.15], end: [0.0, 0.3], duration: 0.7}]}",
+     "out of reach"),
+    ("""trajectory:
+  legs:
+    - start: [0.0, 0.15]
+      end: [0.0, 0.02]
+      duration: 0.7
+      crossing: {point: [-0.048, 0.067], time: 0.35, half_window: 0.1,
+                 velocity: [0.0, -0.374], acceleration: [1.5, 1.25]}
+""", "off the admissible direction"),
+    ("controller: {natural_frequency: -30.0}", "natural_frequency"),
+    ("controller: {damping_ratio: 0.0}", "damping_ratio"),
+    ("controller: {epsilon: 0.5}", "epsilon"),
+    ("controller: {epsilon_s: 0.0}", "epsilon_s"),
+    ("controller: {kind: lqr}", "kind"),
+    ("sensors: {delay_samples: -1}", "delay_samples"),
+]
+
+
+@pytest.mark.parametrize("text, message", BAD_SCENARIOS)
+def test_bad_scenario_fails_before_simulation(text, message, tmp_path, capsys):
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(data=text).validate()
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert main(["--scenario", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert message.split()[0] in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_cli_writes_metrics_logs_and_figures(tmp_path):
+    out = tmp_path / "out"
+    assert main(["--out", str(out), "--no-replay"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("success", "crossings", "crossing_times", "max_joint_error_rad",
+                "rms_joint_error_rad", "max_cartesian_error_m", "peak_torque_Nm",
+                "final_position_error_m", "failure", "wall_time_s", "simulated_time_s",
+                "real_time_factor"):
+        assert key in metrics
+    assert metrics["success"] is True and metrics["crossings"] == 2
+    header = (out / "log.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "t [s]" and "tau11 [N*m]" in header and "sigma_s [1]" in header
+    table = np.loadtxt(out / "log.csv", delimiter=",", skiprows=1)
+    npz = np.load(out / "log.npz")
+    np.testing.assert_allclose(table[:, 0], npz["t"])
+    np.testing.assert_allclose(table[:, header.index("tau11 [N*m]")], npz["actuation"][:, 0],
+                               rtol=1e-9)
+    for figure in ("cartesian_path.png", "time_series.png"):
+        assert (out / figure).stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_diverging_run_stops_and_keeps_its_log(tmp_path):
+    path = tmp_path / "classical.yaml"
+    path.write_text("name: classical\ncontroller: {kind: classical}\n")
+    out = tmp_path / "out"
+    assert main(["--scenario", str(path), "--out", str(out), "--no-replay"]) == 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["success"] is False and "exceeds" in metrics["failure"]
+    assert np.load(out / "log.npz")["t"][-1] == pytest.approx(metrics["simulated_time_s"],
+                                                               abs=2e-3)
