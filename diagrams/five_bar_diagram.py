@@ -50,21 +50,24 @@ class FiveBarClosedLoop:
 
 
 def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=None,
-                           plant=None) -> FiveBarClosedLoop:
+                           plant=None, log_signals: bool = True,
+                           robot=None) -> FiveBarClosedLoop:
     """Wire trajectory source → controller → plant → encoder → estimator → controller.
 
     ``trajectory`` defaults to the scenario's plan (validated); a
     :class:`models.trajectory.HoldPosition` regulates at a point. ``log_period`` [s]
     defaults to the control period (1 ms when continuous). ``plant`` overrides the
     plant system (it must have the ports of :class:`blocks.five_bar_plant.FiveBarPlant`);
-    by default the scenario's ``simulation.plant`` chooses.
+    by default the scenario's ``simulation.plant`` chooses. ``log_signals=False`` leaves
+    the loggers out (analysis). ``robot`` overrides the scenario's robot (plant and
+    estimator; the controller's model is ``robot`` scaled by the scenario's model_scale).
 
     Subsystem names: ``trajectory_source``, ``five_bar_plant``, ``joint_encoder``,
     ``state_estimator``, ``controller``, and ``log_<signal>`` for each entry of
     :data:`LOGGED_SIGNALS`.
     """
     trajectory = trajectory if trajectory is not None else scenario.validate()
-    robot = scenario.five_bar()
+    robot = robot or scenario.five_bar()
     controller_config = scenario.controller
     period = controller_config.period
     start = trajectory.position(0.0)
@@ -90,7 +93,7 @@ def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=No
                                           initial_end_effector_position=start,
                                           epsilon=controller_config.epsilon), "state_estimator")
     controller = add(SingularityRobustComputedTorqueController(
-        law=scenario.control_law(), period=period,
+        law=scenario.control_law(robot), period=period,
         torque_limit=controller_config.torque_limit), "controller")
 
     connect = builder.Connect
@@ -109,7 +112,7 @@ def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=No
 
     log_period = log_period or (period if period > 0.0 else 1e-3)
     loggers = {}
-    for signal, (system_name, port_name) in LOGGED_SIGNALS.items():
+    for signal, (system_name, port_name) in (LOGGED_SIGNALS.items() if log_signals else ()):
         logger = LogVectorOutput(subsystems[system_name].GetOutputPort(port_name), builder,
                                  log_period)
         logger.set_name(f"log_{signal}")

@@ -186,14 +186,16 @@ class Scenario:
         except ValueError as error:
             raise ScenarioError(f"robot: {error}") from None
 
-    def controller_model(self) -> FiveBar:
+    def controller_model(self, robot: FiveBar | None = None) -> FiveBar:
+        """The controller's model: ``robot`` (default the scenario's) scaled by
+        ``controller.model_scale``."""
         scale = self.controller.model_scale
-        return self.five_bar().with_model_scale(inertia=scale.inertia, mass=scale.mass,
+        return (robot or self.five_bar()).with_model_scale(inertia=scale.inertia, mass=scale.mass,
                                                 friction=scale.friction)
 
-    def control_law(self) -> ControlLaw:
+    def control_law(self, robot: FiveBar | None = None) -> ControlLaw:
         c = self.controller
-        return ControlLaw(model=self.controller_model(), kind=c.kind,
+        return ControlLaw(model=self.controller_model(robot), kind=c.kind,
                           gains=JointGains.from_natural_frequency(c.natural_frequency,
                                                                   c.damping_ratio),
                           epsilon=c.epsilon, epsilon_s=c.epsilon_s,
