@@ -1,0 +1,323 @@
+"""The Meshcat replay page, checked as a person would: opened in headless Chromium.
+
+The browser is driven over the DevTools protocol on a pipe (``--remote-debugging-pipe``:
+JSON messages separated by NUL on file descriptors 3 and 4, no network, no extra
+package), which reports console errors and uncaught exceptions with their level and lets
+the test seek the animation and take a screenshot. The browser tests skip only when no
+Chromium binary exists (Debian package ``chromium``; ``.ci/run`` installs it).
+"""
+
+import base64
+import fcntl
+import io
+import json
+import os
+import re
+import select
+import shutil
+import subprocess
+import tempfile
+import time
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from diagrams.replay import write_replay_html
+from models.five_bar import FiveBar
+from models.trajectory import paper_trajectory
+
+PAPER = FiveBar.paper_prototype()
+FRAMES_PER_SECOND = 60.0
+WIDTH, HEIGHT = 1024, 768
+# Colours of diagrams/replay.py as they come out of the renderer's shading (loose bounds).
+ROBOT_COLORS = {
+    "proximal (blue)": lambda r, g, b: (b > 0.45) & (b - r > 0.3) & (b - g > 0.15),
+    "distal (orange)": lambda r, g, b: (r > 0.6) & (g > 0.3) & (g < 0.75) & (b < 0.3),
+    "end-effector (red)": lambda r, g, b: (r > 0.5) & (g < 0.25) & (b < 0.25),
+}
+SCENE_COUNTS = """(() => {
+  if (typeof viewer === 'undefined') return null;
+  let meshes = 0, lines = 0;
+  viewer.scene_tree.find(['five_bar']).object.traverse(o => {
+    if (o.isMesh) meshes++;
+    if (o.isLine) lines++;
+  });
+  return {meshes: meshes, lines: lines, duration: viewer.animator.duration || 0};
+})()"""
+SEEK_AND_READ = """new Promise(resolve => {
+  viewer.animator.pause();
+  viewer.animator.seek(%r);
+  requestAnimationFrame(() => requestAnimationFrame(() => {
+    const p = viewer.scene_tree.find(['five_bar', 'end_effector']).object.position;
+    resolve([p.x, p.y]);
+  }));
+})"""
+
+
+def chromium_binary() -> str | None:
+    for candidate in ("chromium", "chromium-browser", "/usr/bin/chromium"):
+        found = shutil.which(candidate)
+        if found:
+            return found
+    return None
+
+
+def _high_pipe() -> tuple[int, int]:
+    """A pipe whose ends are numbered 10 or above (so they never clash with 3 and 4)."""
+    ends = []
+    for fd in os.pipe():
+        ends.append(fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10))
+        os.close(fd)
+    return ends[0], ends[1]
+
+
+class HeadlessChromium:
+    """Minimal DevTools-protocol client over ``--remote-debugging-pipe``."""
+
+    def __init__(self, *, binary: str, width: int = WIDTH, height: int = HEIGHT):
+        self._commands_read, self._commands_write = _high_pipe()
+        self._replies_read, self._replies_write = _high_pipe()
+        self._profile = tempfile.mkdtemp(prefix="replay-test-chromium-")
+        flags = ["--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+                 "--disable-quic", "--no-first-run", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--disable-extensions",
+                 f"--user-data-dir={self._profile}", f"--window-size={width},{height}",
+                 "--remote-debugging-pipe", "about:blank"]
+        # The browser reads commands on fd 3 and writes replies on fd 4.
+        script = f'exec "$0" "$@" 3<&{self._commands_read} 4>&{self._replies_write}'
+        self._process = subprocess.Popen(
+            ["bash", "-c", script, binary, *flags],
+            pass_fds=(self._commands_read, self._replies_write),
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        os.close(self._commands_read)
+        os.close(self._replies_write)
+        self._buffer = b""
+        self._last_id = 0
+        self._session = None
+        self.events = []
+        try:
+            targets = self.send("Target.getTargets", in_session=False)["targetInfos"]
+            page = next(t for t in targets if t["type"] == "page")
+            self._session = self.send("Target.attachToTarget",
+                                      {"targetId": page["targetId"], "flatten": True},
+                                      in_session=False)["sessionId"]
+            for domain in ("Runtime", "Log", "Page", "Network"):
+                self.send(f"{domain}.enable")
+            self.send("Emulation.setDeviceMetricsOverride",
+                      {"width": width, "height": height, "deviceScaleFactor": 1,
+                       "mobile": False})
+        except BaseException:
+            self.close()
+            raise
+
+    def _read_message(self, deadline: float) -> dict:
+        while b"\0" not in self._buffer:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                raise TimeoutError("no message from chromium in time")
+            ready, _, _ = select.select([self._replies_read], [], [], remaining)
+            if ready:
+                chunk = os.read(self._replies_read, 1 << 20)
+                if not chunk:
+                    raise RuntimeError("chromium closed its DevTools pipe")
+                self._buffer += chunk
+        message, self._buffer = self._buffer.split(b"\0", 1)
+        return json.loads(message)
+
+    def send(self, method: str, params: dict | None = None, *, in_session: bool = True,
+             timeout: float = 30.0) -> dict:
+        self._last_id += 1
+        message = {"id": self._last_id, "method": method, "params": params or {}}
+        if in_session and self._session:
+            message["sessionId"] = self._session
+        os.write(self._commands_write, json.dumps(message).encode() + b"\0")
+        deadline = time.monotonic() + timeout
+        while True:
+            reply = self._read_message(deadline)
+            if reply.get("id") == self._last_id:
+                if "error" in reply:
+                    raise RuntimeError(f"{method}: {reply['error']}")
+                return reply.get("result", {})
+            self.events.append(reply)
+
+    def evaluate(self, expression: str, *, await_promise: bool = False):
+        result = self.send("Runtime.evaluate", {"expression": expression,
+                                                "returnByValue": True,
+                                                "awaitPromise": await_promise})
+        if "exceptionDetails" in result:
+            raise RuntimeError(f"page script failed: {result['exceptionDetails']}")
+        return result["result"].get("value")
+
+    def navigate(self, url: str):
+        self.send("Page.navigate", {"url": url})
+
+    def collect_events(self, seconds: float):
+        deadline = time.monotonic() + seconds
+        try:
+            while True:
+                self.events.append(self._read_message(deadline))
+        except TimeoutError:
+            pass
+
+    def screenshot(self) -> np.ndarray:
+        data = self.send("Page.captureScreenshot", {"format": "png"})["data"]
+        return matplotlib.image.imread(io.BytesIO(base64.b64decode(data)), format="png")
+
+    def errors(self) -> list[str]:
+        """Console errors and assertions, uncaught exceptions, and error log entries."""
+        found = []
+        for event in self.events:
+            method, params = event.get("method"), event.get("params", {})
+            if method == "Runtime.consoleAPICalled" and params["type"] in ("error", "assert"):
+                found.append("console." + params["type"] + ": " + " ".join(
+                    str(a.get("value", a.get("description", ""))) for a in params["args"]))
+            elif method == "Runtime.exceptionThrown":
+                details = params["exceptionDetails"]
+                found.append("uncaught: " + details.get("exception", {}).get(
+                    "description", details.get("text", "")))
+            elif method == "Log.entryAdded" and params["entry"]["level"] == "error":
+                found.append("log: " + params["entry"]["text"])
+        return found
+
+    def requested_urls(self) -> list[str]:
+        return [event["params"]["request"]["url"] for event in self.events
+                if event.get("method") == "Network.requestWillBeSent"]
+
+    def close(self):
+        try:
+            self.send("Browser.close", in_session=False, timeout=5.0)
+        except Exception:
+            pass
+        try:
+            self._process.wait(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            self._process.kill()
+            self._process.wait()
+        for fd in (self._commands_write, self._replies_read):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        shutil.rmtree(self._profile, ignore_errors=True)
+
+
+@pytest.fixture
+def browser():
+    binary = chromium_binary()
+    if binary is None:
+        pytest.skip("no chromium binary on PATH or at /usr/bin/chromium "
+                    "(Debian package `chromium`; .ci/run installs it)")
+    client = HeadlessChromium(binary=binary)
+    yield client
+    client.close()
+
+
+def _paper_log():
+    """A synthetic log: the planned paper trajectory (Table 2, crossing S twice) sampled at
+    1 kHz, with the planned joint angles."""
+    trajectory = paper_trajectory(PAPER)
+    times = np.arange(0.0, trajectory.duration + 1e-9, 1e-3)
+    sample = trajectory.sample(times)
+    return trajectory, times, sample
+
+
+@pytest.fixture(scope="module")
+def paper_replay(tmp_path_factory):
+    trajectory, times, sample = _paper_log()
+    path = write_replay_html(robot=PAPER, times=times, end_effector_positions=sample["x"],
+                             desired_positions=sample["x"], joint_positions=sample["q"],
+                             path=tmp_path_factory.mktemp("replay") / "replay.html",
+                             frames_per_second=FRAMES_PER_SECOND)
+    return trajectory, times, sample, path
+
+
+# ----------------------------------------------------------------- without a browser
+def test_replay_page_is_self_contained(paper_replay):
+    *_, path = paper_replay
+    html = path.read_text(encoding="utf-8")
+    assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:500]
+    references = re.findall(r"<(?:script|link|img|iframe)\b[^>]*\b(?:src|href)\s*=\s*"
+                            r"[\"']([^\"']*)", html, flags=re.IGNORECASE)
+    assert all(url.startswith("data:") for url in references), references
+    assert 0.2e6 < len(html) < 20e6
+
+
+@pytest.mark.parametrize("keyword, value, message", [
+    ("times", [0.0, 0.1, 0.1], "strictly increasing"),
+    ("end_effector_positions", np.zeros((3, 3)), "N×2"),
+    ("end_effector_positions", [[0.0, 0.15], [0.0, 0.15]], "rows"),
+    ("end_effector_positions", [[0.0, 0.15], [0.0, 0.5], [0.0, 0.15]], "out of reach"),
+    ("desired_positions", [[0.0, np.nan]] * 3, "finite"),
+])
+def test_replay_refuses_bad_logs_with_a_clear_message(tmp_path, keyword, value, message):
+    arguments = {"times": [0.0, 0.1, 0.2],
+                 "end_effector_positions": [[0.0, 0.15], [0.01, 0.14], [0.02, 0.13]]}
+    arguments[keyword] = value
+    with pytest.raises(ValueError, match=message):
+        write_replay_html(robot=PAPER, path=tmp_path / "replay.html", **arguments)
+
+
+# ----------------------------------------------------------------- in the browser
+@pytest.mark.slow
+def test_error_detection_sees_console_errors_and_uncaught_exceptions(browser, tmp_path):
+    """Positive control for the check below: a page that fails is reported."""
+    page = tmp_path / "failing.html"
+    page.write_text("<html><body><script>console.error('control error');"
+                    "throw new Error('control exception');</script></body></html>")
+    browser.navigate(page.as_uri())
+    browser.collect_events(1.0)
+    errors = browser.errors()
+    assert any("control error" in e for e in errors), errors
+    assert any("control exception" in e for e in errors), errors
+
+
+def _wait_for_scene(browser, timeout: float = 30.0) -> dict:
+    deadline, previous, counts = time.monotonic() + timeout, None, None
+    while time.monotonic() < deadline:
+        counts = browser.evaluate(SCENE_COUNTS)
+        if counts and counts["meshes"] >= 12 and counts["lines"] >= 3 \
+                and counts["duration"] > 0 and counts == previous:
+            return counts
+        previous = counts
+        time.sleep(0.2)
+    raise AssertionError(f"the Meshcat scene did not load in {timeout} s: {counts}")
+
+
+@pytest.mark.slow
+def test_replay_page_shows_the_robot_and_logs_no_error(browser, paper_replay, tmp_path):
+    trajectory, times, sample, path = paper_replay
+    browser.navigate(path.as_uri())
+    counts = _wait_for_scene(browser)
+    # 12 meshes: base bar, 2 base joints, 4 links and their 4 joint discs, end-effector.
+    assert counts["meshes"] == 12, counts
+    # Lines: workspace boundary arcs, Type 2 locus, desired and logged paths.
+    expected_lines = len(PAPER.workspace_boundary()) + len(PAPER.type2_locus()) + 2
+    assert counts["lines"] == expected_lines, counts
+    assert counts["duration"] == pytest.approx(trajectory.duration, abs=1.5 / FRAMES_PER_SECOND)
+
+    # The animation replays the log: seek frames and read the end-effector's position.
+    for frame in (0, 30, 60, 84):
+        t = frame / FRAMES_PER_SECOND
+        shown = browser.evaluate(SEEK_AND_READ % t, await_promise=True)
+        logged = [np.interp(t, times, sample["x"][:, k]) for k in (0, 1)]
+        np.testing.assert_allclose(shown, logged, atol=1e-6, err_msg=f"frame {frame}")
+
+    # The screenshot at the first crossing: distal links aligned through S.
+    browser.evaluate(SEEK_AND_READ % float(trajectory.crossing_times[0]), await_promise=True)
+    browser.collect_events(0.5)
+    image = browser.screenshot()[..., :3]
+    matplotlib.image.imsave(tmp_path / "replay_screenshot.png", image)
+    assert image.shape[:2] == (HEIGHT, WIDTH)
+    background = np.all(image > 0.97, axis=-1)
+    assert image.std() > 0.05, "the screenshot is (nearly) uniform"
+    assert 0.01 < 1.0 - background.mean() < 0.6, "too few or too many non-background pixels"
+    red, green, blue = image[..., 0], image[..., 1], image[..., 2]
+    for name, is_color in ROBOT_COLORS.items():
+        pixels = int(np.count_nonzero(is_color(red, green, blue)))
+        assert pixels > 200, f"the {name} parts cover only {pixels} pixels"
+    assert browser.errors() == []
+    # Offline: nothing but the file itself and inline data was fetched.
+    fetched = browser.requested_urls()
+    assert fetched and all(url.split(":", 1)[0] in ("file", "data", "blob", "about")
+                           for url in fetched), sorted(set(u[:60] for u in fetched))
