@@ -133,3 +133,19 @@ def test_diverging_run_stops_and_keeps_its_log(tmp_path):
     assert metrics["success"] is False and "exceeds" in metrics["failure"]
     assert np.load(out / "log.npz")["t"][-1] == pytest.approx(metrics["simulated_time_s"],
                                                                abs=2e-3)
+
+
+@pytest.mark.slow
+def test_multibody_plant_scenario_crosses_twice_from_the_cli(tmp_path):
+    """The controller on a plant it was not derived from (SDF + SAP ball constraint)."""
+    from models.scenario import SCENARIO_DIRECTORY
+
+    out = tmp_path / "multibody"
+    scenario_file = SCENARIO_DIRECTORY / "paper_multibody.yaml"
+    assert load_scenario(scenario_file).simulation.plant == "multibody"
+    assert main(["--scenario", str(scenario_file), "--out", str(out), "--no-figures"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["success"] and metrics["crossings"] == 2
+    np.testing.assert_allclose(metrics["crossing_times"], [0.35, 1.15], atol=0.01)
+    assert metrics["peak_torque_Nm"] < 3.0
+    assert (out / "replay.html").stat().st_size > 100_000
