@@ -44,19 +44,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialVelocity
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
 from pydrake.systems.framework import (
-    BasicVector,
     Context,
     Diagram,
     DiagramBuilder,
-    LeafSystem,
 )
 
+from blocks.actuator_friction import FiveBarActuatorFriction
+from blocks.multibody_outputs import FiveBarMultibodyOutputs
 from models.five_bar import FiveBar
 from models.five_bar_sdf import (
     ACTUATED_JOINTS,
@@ -76,120 +73,6 @@ CONTACT_APPROXIMATIONS = {
     "similar": DiscreteContactApproximation.kSimilar,
     "lagged": DiscreteContactApproximation.kLagged,
 }
-
-
-class FiveBarActuatorFriction(LeafSystem):
-    """Joint friction of eq. (58) subtracted from the commanded torques.
-
-    .. pydrake_system::
-
-        name: FiveBarActuatorFriction
-        input_ports:
-        - actuation
-        - joint_state
-        output_ports:
-        - net_actuation
-        - friction_torque
-
-    ``friction_torque`` = ``f(q̇) = f_c ⊙ tanh(q̇/v) + f_off`` [N·m] from
-    :meth:`FiveBar.friction_torque` (``v = robot.friction_smoothing_velocity``; paper:
-    ``f_c = (0.345, 0.430)``, ``f_off = (0.0855, 0)``), ``q̇`` the last two entries of
-    ``joint_state`` ``[q11, q21, q̇11, q̇21]``; ``net_actuation`` = ``τ − f(q̇)``, the torque
-    the joint actuators of the MultibodyPlant apply. Both outputs are direct feedthrough
-    of their inputs; in a loop with a discrete plant (whose state output does not depend
-    on its actuation) this is no algebraic loop. Not designed for exact (non-smoothed)
-    Coulomb friction or stiction.
-    """
-
-    def __init__(self, *, robot: FiveBar):
-        super().__init__()
-        self._robot = robot
-        self._actuation = self.DeclareVectorInputPort("actuation", 2)
-        self._joint_state = self.DeclareVectorInputPort("joint_state", 4)
-        self.DeclareVectorOutputPort(
-            "net_actuation", 2, self._calc_net_actuation,
-            prerequisites_of_calc={self._actuation.ticket(), self._joint_state.ticket()})
-        self.DeclareVectorOutputPort(
-            "friction_torque", 2, self._calc_friction_torque,
-            prerequisites_of_calc={self._joint_state.ticket()})
-
-    def _friction(self, context: Context) -> np.ndarray:
-        joint_state = self._joint_state.Eval(context)
-        return self._robot.friction_torque(joint_state[2:4])
-
-    def _calc_net_actuation(self, context: Context, output: BasicVector):
-        output.SetFromVector(self._actuation.Eval(context) - self._friction(context))
-
-    def _calc_friction_torque(self, context: Context, output: BasicVector):
-        output.SetFromVector(self._friction(context))
-
-
-class FiveBarMultibodyOutputs(LeafSystem):
-    """The analytic plant's outputs, read from a five-bar MultibodyPlant.
-
-    .. pydrake_system::
-
-        name: FiveBarMultibodyOutputs
-        input_ports:
-        - plant_state
-        - body_poses
-        - body_spatial_velocities
-        output_ports:
-        - joint_state
-        - end_effector_state
-        - assembly_mode
-
-    ``plant_state`` is the plant's ``state`` port ``[q_plant; v_plant]``; the base joints'
-    entries are picked by their indices (never assumed). ``joint_state`` =
-    ``[q11, q21, q̇11, q̇21]`` [rad, rad/s] depends on ``plant_state`` only.
-    ``end_effector_state`` = ``[x, y, ẋ, ẏ]`` [m, m/s]: the world x-y position and
-    translational velocity of the end-effector body's origin, from the plant's
-    ``body_poses`` and ``body_spatial_velocities``. ``assembly_mode`` = ``[sign det A(x, q)]``
-    (:meth:`FiveBar.assembly_mode`, ``A`` row i = ``(x − E_i)ᵀ``; 0 exactly on the locus).
-    Not designed for a plant other than the one built by :func:`build_multibody_five_bar`.
-    """
-
-    def __init__(self, *, robot: FiveBar, num_plant_states: int, position_indices,
-                 velocity_indices, end_effector_body_index: int):
-        super().__init__()
-        self._robot = robot
-        self._position_indices = [int(i) for i in position_indices]
-        self._velocity_indices = [int(i) for i in velocity_indices]
-        self._body = int(end_effector_body_index)
-        self._plant_state = self.DeclareVectorInputPort("plant_state", int(num_plant_states))
-        self._poses = self.DeclareAbstractInputPort(
-            "body_poses", AbstractValue.Make([RigidTransform()]))
-        self._velocities = self.DeclareAbstractInputPort(
-            "body_spatial_velocities", AbstractValue.Make([SpatialVelocity()]))
-        joint_state = self.DeclareVectorOutputPort(
-            "joint_state", 4, self._calc_joint_state,
-            prerequisites_of_calc={self._plant_state.ticket()})
-        self._joint_state_port = joint_state
-        self.DeclareVectorOutputPort(
-            "end_effector_state", 4, self._calc_end_effector_state,
-            prerequisites_of_calc={self._poses.ticket(), self._velocities.ticket()})
-        self.DeclareVectorOutputPort(
-            "assembly_mode", 1, self._calc_assembly_mode,
-            prerequisites_of_calc={self._plant_state.ticket(), self._poses.ticket()})
-
-    def _joint_state(self, context: Context) -> np.ndarray:
-        state = self._plant_state.Eval(context)
-        return np.concatenate([state[self._position_indices], state[self._velocity_indices]])
-
-    def _end_effector_position(self, context: Context) -> np.ndarray:
-        return self._poses.Eval(context)[self._body].translation()[:2]
-
-    def _calc_joint_state(self, context: Context, output: BasicVector):
-        output.SetFromVector(self._joint_state(context))
-
-    def _calc_end_effector_state(self, context: Context, output: BasicVector):
-        velocity = self._velocities.Eval(context)[self._body].translational()[:2]
-        output.SetFromVector(np.concatenate([self._end_effector_position(context), velocity]))
-
-    def _calc_assembly_mode(self, context: Context, output: BasicVector):
-        mode = self._robot.assembly_mode(self._end_effector_position(context),
-                                         self._joint_state(context)[:2])
-        output.SetFromVector([float(mode)])
 
 
 def multibody_joint_configuration(*, robot: FiveBar, end_effector_position,

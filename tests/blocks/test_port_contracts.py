@@ -5,6 +5,7 @@ import re
 
 import pytest
 
+from blocks.actuator_friction import FiveBarActuatorFriction
 from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
 from blocks.five_bar_plant import FiveBarPlant
 from blocks.joint_encoder import JointEncoder
@@ -56,6 +57,19 @@ BLOCKS = {
         law=ControlLaw(model=ROBOT), period=0.0),
 }
 
+# Float-only helper blocks of the MultibodyPlant adapter: documented ports only.
+def _multibody_outputs():
+    from diagrams.multibody_five_bar import build_multibody_five_bar
+
+    adapter = build_multibody_five_bar(robot=ROBOT)
+    return adapter.GetSubsystemByName("multibody_outputs")
+
+
+FLOAT_ONLY_BLOCKS = {
+    "actuator_friction": lambda: FiveBarActuatorFriction(robot=ROBOT),
+    "multibody_outputs": _multibody_outputs,
+}
+
 # (block, input, output, direct feedthrough?) as the docstrings state.
 FEEDTHROUGH = [
     ("plant", "actuation", "joint_state", False),
@@ -71,9 +85,9 @@ FEEDTHROUGH = [
 ]
 
 
-@pytest.mark.parametrize("name", sorted(BLOCKS))
+@pytest.mark.parametrize("name", sorted(BLOCKS) + sorted(FLOAT_ONLY_BLOCKS))
 def test_docstring_ports_equal_declared_ports(name):
-    system = BLOCKS[name]()
+    system = {**BLOCKS, **FLOAT_ONLY_BLOCKS}[name]()
     documented = _ports_in_docstring(type(system))
     declared = _declared(system)
     assert documented["input_ports"] == declared["input_ports"]

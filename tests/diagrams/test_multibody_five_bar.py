@@ -20,8 +20,8 @@ from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 from scipy.integrate import solve_ivp
 
+from blocks.actuator_friction import FiveBarActuatorFriction
 from diagrams.multibody_five_bar import (
-    FiveBarActuatorFriction,
     build_multibody_five_bar,
     distal_tip_positions,
     loop_closure_error,
