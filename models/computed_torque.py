@@ -35,7 +35,7 @@ import numpy as np
 
 from models.five_bar import FiveBar
 from models.parallel_robot import check_threshold, proximity_blend
-from models.scalar import sqrt, symmetric_2x2_eigen, value_of
+from models.scalar import sqrt, symmetric_2x2_eigen, unpack2, value_of
 
 CONTROLLER_KINDS = ("robust", "classical", "pd")
 
@@ -78,10 +78,10 @@ class JointGains:
 
 def wrap_angle(angle):
     """Wrap an angle difference to ``(−π, π]`` (floats and AutoDiffXd)."""
-    v = value_of(angle)
+    v = angle if type(angle) is float else value_of(angle)
     if -math.pi < v <= math.pi:
         return angle
-    return angle - 2.0 * math.pi * math.floor((v + math.pi) / (2.0 * math.pi))
+    return angle - 2.0 * math.pi * math.ceil((v - math.pi) / (2.0 * math.pi))
 
 
 def outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, gains: JointGains):
@@ -99,20 +99,35 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
 
     For ``kind="pd"`` pass ``u = Kd ė + Kp e`` (no feed-forward): the law is ``Z u + f``.
     """
+    # Vectors unpacked once into scalars (Python floats for float arrays: fast arithmetic).
+    x0, x1 = unpack2(x)
+    xd0, xd1 = unpack2(x_dot)
+    q0, q1 = unpack2(q)
+    qd0, qd1 = unpack2(q_dot)
+    u0, u1 = unpack2(u)
+    qdd0, qdd1 = unpack2(q_dot_d)
+    return _torque(robot, kind, x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, qdd0, qdd1,
+                   epsilon, epsilon_s, friction_smoothing_velocity)
+
+
+def _torque(robot: FiveBar, kind, x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, qdd0, qdd1,
+            epsilon, epsilon_s, friction_smoothing_velocity) -> ComputedTorque:
+    """:func:`five_bar_torque` on scalars (``qdd`` = desired joint velocity ``q̇_d``)."""
     z1, z2 = robot.proximal_inertias
-    f1, f2 = robot.friction_terms(q_dot_d, friction_smoothing_velocity)
+    f1, f2 = robot._friction(qdd0, qdd1, friction_smoothing_velocity)
     if kind == "pd":
-        zero = 0.0 * u[0]
-        return ComputedTorque(np.array([z1 * u[0] + f1, z2 * u[1] + f2]), 1.0, 1.0,
+        zero = 0.0 * u0
+        return ComputedTorque(np.array([z1 * u0 + f1, z2 * u1 + f2]), 1.0, 1.0,
                               math.nan, np.array([math.nan, math.nan]),
                               np.array([math.nan, math.nan]), zero)
     m = robot.end_effector_mass
-    r1x, r1y, r2x, r2y, b11, b22, bias1, bias2 = robot.loop_closure_terms(x, q, x_dot, q_dot)
+    r1x, r1y, r2x, r2y, b11, b22, bias1, bias2 = robot._loop_terms(x0, x1, q0, q1, xd0, xd1,
+                                                                   qd0, qd1)
     if value_of(b11) == 0.0 or value_of(b22) == 0.0:
         raise ValueError(f"computed torque undefined at a Type 1 singularity, x = "
-                         f"{[value_of(v) for v in x]}")
+                         f"{[value_of(v) for v in (x0, x1)]}")
     det = r1x * r2y - r1y * r2x
-    g1, g2 = b11 * u[0] + bias1, b22 * u[1] + bias2  # B u + b
+    g1, g2 = b11 * u0 + bias1, b22 * u1 + bias2  # B u + b
     lam_max, _, (c, s) = symmetric_2x2_eigen(r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y,
                                              r1y * r1y + r2y * r2y)
     e1_sq = lam_max
@@ -122,11 +137,11 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
     if kind == "classical":
         if value_of(det) == 0.0:
             raise ZeroDivisionError("classical computed torque divides by det A = 0 "
-                                    f"at x = {[value_of(v) for v in x]}")
+                                    f"at x = {[value_of(v) for v in (x0, x1)]}")
         # ẍ = −A⁻¹ (B u + b), adjugate form.
         xdd1 = -(r2y * g1 - r1y * g2) / det
         xdd2 = -(r1x * g2 - r2x * g1) / det
-        w1, w2 = _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, z1 * u[0] + f1, z2 * u[1] + f2,
+        w1, w2 = _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, z1 * u0 + f1, z2 * u1 + f2,
                                m, xdd1, xdd2)
         # τ = B A⁻ᵀ w (B diagonal).
         mu1, mu2 = (r2y * w1 - r2x * w2) / det, (r1x * w2 - r1y * w1) / det
@@ -145,7 +160,7 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
         k2 = sigma / e2_sq + (1.0 - sigma) * k2
     a1, a2 = p1 / e1_sq, k2 * p2
     xdd1, xdd2 = -(c * a1 - s * a2), -(s * a1 + c * a2)
-    w1, w2 = _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, z1 * u[0] + f1, z2 * u[1] + f2,
+    w1, w2 = _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, z1 * u0 + f1, z2 * u1 + f2,
                            m, xdd1, xdd2)
     ws1, ws2 = c * w1 + s * w2, -s * w1 + c * w2  # Vᵀ w_T2
     n1 = ws1 / e1_sq
@@ -184,12 +199,13 @@ class ControlLaw:
 
     def torque(self, *, x, x_dot, q, q_dot, q_d, q_dot_d, q_ddot_d) -> ComputedTorque:
         """Eq. (55) then the selected inverse dynamics."""
+        x0, x1 = unpack2(x)
+        xd0, xd1 = unpack2(x_dot)
+        q, q_dot, q_d = unpack2(q), unpack2(q_dot), unpack2(q_d)
+        q_dot_d, q_ddot_d = unpack2(q_dot_d), unpack2(q_ddot_d)
         if self.kind == "pd":
-            zero = (0.0 * q_ddot_d[0], 0.0 * q_ddot_d[1])
-            u = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, zero, self.gains)
-        else:
-            u = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
-        return five_bar_torque(self.model, kind=self.kind, x=x, x_dot=x_dot, q=q,
-                               q_dot=q_dot, u=u, q_dot_d=q_dot_d, epsilon=self.epsilon,
-                               epsilon_s=self.epsilon_s,
-                               friction_smoothing_velocity=self.friction_smoothing_velocity)
+            q_ddot_d = (0.0 * q_ddot_d[0], 0.0 * q_ddot_d[1])
+        u0, u1 = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
+        return _torque(self.model, self.kind, x0, x1, xd0, xd1, q[0], q[1], q_dot[0], q_dot[1],
+                       u0, u1, q_dot_d[0], q_dot_d[1], self.epsilon, self.epsilon_s,
+                       self.friction_smoothing_velocity)

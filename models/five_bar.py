@@ -31,7 +31,19 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from models.scalar import acos, atan2, cos, sin, sqrt, symmetric_2x2_eigen, tanh, value_of
+from models.scalar import (
+    acos,
+    atan2,
+    cos,
+    sin,
+    sqrt,
+    symmetric_2x2_eigen,
+    tanh,
+    unpack2,
+    value_of,
+)
+
+_cos, _sin, _tanh = math.cos, math.sin, math.tanh
 
 
 def _pair(values, name: str, kind=float) -> tuple:
@@ -130,6 +142,14 @@ class FiveBar:
             raise ValueError(
                 f"empty workspace: base joints {base_distance:.4g} m apart, arms reach only "
                 f"{reach[0]:.4g} + {reach[1]:.4g} m")
+        # Constants of the per-tick paths, unpacked once (plain attributes, not fields).
+        (l1a, l1b), (l2a, l2b) = self.proximal_lengths, self.distal_lengths
+        setattr_(self, "_loop_constants", (a1x, a1y, a2x, a2y, l1a, l1b))
+        setattr_(self, "_arm_constants", tuple(
+            (ax, ay, l1, l2, *self.reach_limits(arm))
+            for arm, ((ax, ay), l1, l2) in enumerate(zip(rows, (l1a, l1b), (l2a, l2b),
+                                                         strict=True))))
+        setattr_(self, "_type1_scales", (l1a * l2a, l1b * l2b))
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -200,23 +220,25 @@ class FiveBar:
         ``working_mode`` (w1, w2) defaults to the robot's; any of the four may be asked
         for. Raises ``ValueError`` naming the point when an arm cannot reach it.
         """
+        return np.array(self._joint_angles(x, working_mode))
+
+    def _joint_angles(self, x, working_mode=None) -> list:
+        """:meth:`inverse_geometry` as a list of two scalars (the per-tick path)."""
+        x0, x1 = unpack2(x)
         modes = self.working_mode if working_mode is None else working_mode
         q = []
-        for arm in (0, 1):
-            ax, ay = self.base_joints[arm]
-            l1, l2 = self.proximal_lengths[arm], self.distal_lengths[arm]
-            dx, dy = x[0] - ax, x[1] - ay
+        for arm, (ax, ay, l1, l2, inner, outer) in enumerate(self._arm_constants):
+            dx, dy = x0 - ax, x1 - ay
             r = sqrt(dx * dx + dy * dy)
-            inner, outer = self.reach_limits(arm)
-            r_value = value_of(r)
+            r_value = r if type(r) is float else value_of(r)
             if not inner < r_value < outer:
                 raise ValueError(
-                    f"point x = ({value_of(x[0]):.6g}, {value_of(x[1]):.6g}) m is out of reach "
+                    f"point x = ({value_of(x0):.6g}, {value_of(x1):.6g}) m is out of reach "
                     f"of arm {arm + 1}: its distance {r_value:.6g} m to A{arm + 1}1 lies "
                     f"outside the open interval ({inner:.6g}, {outer:.6g}) m")
             cos_elbow = (l1 * l1 + r * r - l2 * l2) / (2.0 * l1 * r)
             q.append(atan2(dy, dx) + modes[arm] * acos(cos_elbow))
-        return np.array(q)
+        return q
 
     def forward_geometry_branches(self, q) -> tuple[np.ndarray, np.ndarray, bool]:
         """Both forward-geometry solutions ``(x_plus, x_minus, clamped)``.
@@ -263,20 +285,44 @@ class FiveBar:
     def loop_closure_terms(self, x, q, x_dot=None, q_dot=None):
         """One pass over the trigonometry for the per-tick callers:
         ``(r1x, r1y, r2x, r2y, B11, B22, b1, b2)`` (``b`` = 0 without velocities)."""
-        (a1x, a1y), (a2x, a2y) = self.base_joints
-        l1a, l1b = self.proximal_lengths
-        c1, s1, c2, s2 = cos(q[0]), sin(q[0]), cos(q[1]), sin(q[1])
-        r1x, r1y = x[0] - a1x - l1a * c1, x[1] - a1y - l1a * s1
-        r2x, r2y = x[0] - a2x - l1b * c2, x[1] - a2y - l1b * s2
+        x0, x1 = unpack2(x)
+        q0, q1 = unpack2(q)
+        if x_dot is None:
+            return self._loop_terms(x0, x1, q0, q1)
+        xd0, xd1 = unpack2(x_dot)
+        qd0, qd1 = unpack2(q_dot)
+        return self._loop_terms(x0, x1, q0, q1, xd0, xd1, qd0, qd1)
+
+    def _loop_terms(self, x0, x1, q0, q1, xd0=None, xd1=None, qd0=None, qd1=None):
+        """:meth:`loop_closure_terms` on scalars."""
+        c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_vectors(x0, x1, q0, q1)
+        if xd0 is None:
+            return r1x, r1y, r2x, r2y, b11, b22, 0.0, 0.0
+        b1, b2 = self._velocity_bias(c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd0, qd1)
+        return r1x, r1y, r2x, r2y, b11, b22, b1, b2
+
+    def _arm_vectors(self, x0, x1, q0, q1):
+        """``(c1, s1, c2, s2, r1x, r1y, r2x, r2y, B11, B22)`` with ``c_i, s_i`` the cosine
+        and sine of ``q_i`` and ``r_i = x − E_i`` (eq. 1)."""
+        a1x, a1y, a2x, a2y, l1a, l1b = self._loop_constants
+        if type(q0) is float and type(q1) is float:
+            c1, s1, c2, s2 = _cos(q0), _sin(q0), _cos(q1), _sin(q1)
+        else:
+            c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
+        r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
+        r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
         b11 = -l1a * (r1y * c1 - r1x * s1)
         b22 = -l1b * (r2y * c2 - r2x * s2)
-        if x_dot is None:
-            return r1x, r1y, r2x, r2y, b11, b22, 0.0, 0.0
-        w1x, w1y = x_dot[0] + l1a * q_dot[0] * s1, x_dot[1] - l1a * q_dot[0] * c1
-        w2x, w2y = x_dot[0] + l1b * q_dot[1] * s2, x_dot[1] - l1b * q_dot[1] * c2
-        b1 = w1x * w1x + w1y * w1y + l1a * q_dot[0] * q_dot[0] * (r1x * c1 + r1y * s1)
-        b2 = w2x * w2x + w2y * w2y + l1b * q_dot[1] * q_dot[1] * (r2x * c2 + r2y * s2)
-        return r1x, r1y, r2x, r2y, b11, b22, b1, b2
+        return c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22
+
+    def _velocity_bias(self, c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd0, qd1):
+        """``(b1, b2)`` of eq. (26) from :meth:`_arm_vectors` and the velocities."""
+        l1a, l1b = self.proximal_lengths
+        w1x, w1y = xd0 + l1a * qd0 * s1, xd1 - l1a * qd0 * c1
+        w2x, w2y = xd0 + l1b * qd1 * s2, xd1 - l1b * qd1 * c2
+        b1 = w1x * w1x + w1y * w1y + l1a * qd0 * qd0 * (r1x * c1 + r1y * s1)
+        b2 = w2x * w2x + w2y * w2y + l1b * qd1 * qd1 * (r2x * c2 + r2y * s2)
+        return b1, b2
 
     def kinematic_matrices(self, x, q) -> tuple[np.ndarray, np.ndarray]:
         """``(A, B)`` of the first-order loop closure ``A ẋ + B q̇ = 0`` (eq. 1)."""
@@ -368,6 +414,11 @@ class FiveBar:
 
     def _check_type1(self, b11, b22, x, margin: float = 0.0):
         """Raise ``Type1SingularityError`` when ``|B_ii|/(l1_i l2_i) ≤ margin``."""
+        if type(b11) is float and type(b22) is float:  # fast exit, same test
+            scale_a, scale_b = self._type1_scales
+            p1, p2 = abs(b11) / scale_a, abs(b22) / scale_b
+            if (p1 if p1 < p2 else p2) > margin:
+                return
         (l1a, l1b), (l2a, l2b) = self.proximal_lengths, self.distal_lengths
         proximity = min(abs(value_of(b11)) / (l1a * l2a), abs(value_of(b22)) / (l1b * l2b))
         if proximity <= margin:
@@ -444,13 +495,20 @@ class FiveBar:
         return np.array(self.friction_terms(q_dot, smoothing_velocity))
 
     def friction_terms(self, q_dot, smoothing_velocity: float | None = None):
+        """:meth:`friction_torque` as a tuple of two scalars."""
+        qd0, qd1 = unpack2(q_dot)
+        return self._friction(qd0, qd1, smoothing_velocity)
+
+    def _friction(self, qd0, qd1, smoothing_velocity=None):
         v = self.friction_smoothing_velocity if smoothing_velocity is None else smoothing_velocity
         (c1, c2), (o1, o2) = self.coulomb_friction, self.friction_offsets
         if v > 0.0:
-            return c1 * tanh(q_dot[0] / v) + o1, c2 * tanh(q_dot[1] / v) + o2
-        s1 = np.sign(value_of(q_dot[0]))
-        s2 = np.sign(value_of(q_dot[1]))
-        return c1 * s1 + o1 + 0.0 * q_dot[0], c2 * s2 + o2 + 0.0 * q_dot[1]
+            if type(qd0) is float and type(qd1) is float:
+                return c1 * _tanh(qd0 / v) + o1, c2 * _tanh(qd1 / v) + o2
+            return c1 * tanh(qd0 / v) + o1, c2 * tanh(qd1 / v) + o2
+        s1 = np.sign(value_of(qd0))
+        s2 = np.sign(value_of(qd1))
+        return c1 * s1 + o1 + 0.0 * qd0, c2 * s2 + o2 + 0.0 * qd1
 
     def mass_matrix(self, x, q=None) -> np.ndarray:
         """Inertia in end-effector coordinates ``M_x = m I + Jᵀ Z J``, ``J = −B⁻¹A``
@@ -467,20 +525,24 @@ class FiveBar:
         Type 1 singularity (``B_ii = 0``, or within ``type1_margin`` of it, measured as in
         :meth:`type1_proximity`), where end-effector coordinates break down.
         """
-        q = self.inverse_geometry(x)
-        r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
-        self._check_type1(b11, b22, x, type1_margin)
+        x0, x1 = unpack2(x)
+        xd0, xd1 = unpack2(x_dot)
+        tau0, tau1 = unpack2(tau)
+        q0, q1 = self._joint_angles((x0, x1))
+        c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_vectors(x0, x1, q0, q1)
+        self._check_type1(b11, b22, (x0, x1), type1_margin)
         # J = −B⁻¹ A (rows), q̇ = J ẋ.
         j11, j12, j21, j22 = -r1x / b11, -r1y / b11, -r2x / b22, -r2y / b22
-        qd1 = j11 * x_dot[0] + j12 * x_dot[1]
-        qd2 = j21 * x_dot[0] + j22 * x_dot[1]
-        bias1, bias2 = self.bias_terms(x, q, x_dot, (qd1, qd2))
-        f1, f2 = self.friction_terms((qd1, qd2))
+        qd1 = j11 * xd0 + j12 * xd1
+        qd2 = j21 * xd0 + j22 * xd1
+        bias1, bias2 = self._velocity_bias(c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd1,
+                                           qd2)
+        f1, f2 = self._friction(qd1, qd2)
         z1, z2 = self.proximal_inertias
         m = self.end_effector_mass
         # Joint-space generalized force: τ − f + Z B⁻¹ b, mapped by Jᵀ.
-        g1 = tau[0] - f1 + z1 * bias1 / b11
-        g2 = tau[1] - f2 + z2 * bias2 / b22
+        g1 = tau0 - f1 + z1 * bias1 / b11
+        g2 = tau1 - f2 + z2 * bias2 / b22
         rhs1, rhs2 = j11 * g1 + j21 * g2, j12 * g1 + j22 * g2
         m11 = m + z1 * j11 * j11 + z2 * j21 * j21
         m12 = z1 * j11 * j12 + z2 * j21 * j22

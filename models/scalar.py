@@ -11,41 +11,73 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 _FLOAT_TYPES = (float, int)
+_ndarray = np.ndarray
+
+# Every function tests ``type(v) is float`` first: Python floats are what the per-tick
+# callers pass (see :func:`unpack2`), and that test is twice as fast as ``isinstance``.
 
 
 def is_float(value) -> bool:
     """True for plain numbers (the fast path), False for AutoDiffXd and friends."""
-    return isinstance(value, _FLOAT_TYPES)
+    return type(value) is float or isinstance(value, _FLOAT_TYPES)
 
 
 def value_of(value) -> float:
     """The float value of a scalar (AutoDiffXd → its value), for branching and messages."""
-    return float(value) if is_float(value) else value.value()
+    if type(value) is float:
+        return value
+    return float(value) if isinstance(value, _FLOAT_TYPES) else value.value()
+
+
+def unpack2(vector):
+    """``(v[0], v[1])`` of a 2-vector, NumPy float arrays turned into Python floats.
+
+    Arithmetic on ``numpy.float64`` scalars costs two to three times that on Python floats;
+    the per-tick functions unpack their vector arguments once with this. Object arrays
+    (AutoDiffXd) and sequences keep their element types.
+    """
+    if type(vector) is _ndarray and vector.ndim == 1:
+        values = vector.tolist()
+        return values[0], values[1]
+    return vector[0], vector[1]
 
 
 def sqrt(value):
-    return math.sqrt(value) if is_float(value) else value.sqrt()
+    if type(value) is float:
+        return math.sqrt(value)
+    return math.sqrt(value) if isinstance(value, _FLOAT_TYPES) else value.sqrt()
 
 
 def sin(value):
-    return math.sin(value) if is_float(value) else value.sin()
+    if type(value) is float:
+        return math.sin(value)
+    return math.sin(value) if isinstance(value, _FLOAT_TYPES) else value.sin()
 
 
 def cos(value):
-    return math.cos(value) if is_float(value) else value.cos()
+    if type(value) is float:
+        return math.cos(value)
+    return math.cos(value) if isinstance(value, _FLOAT_TYPES) else value.cos()
 
 
 def tanh(value):
-    return math.tanh(value) if is_float(value) else value.tanh()
+    if type(value) is float:
+        return math.tanh(value)
+    return math.tanh(value) if isinstance(value, _FLOAT_TYPES) else value.tanh()
 
 
 def acos(value):
-    return math.acos(value) if is_float(value) else value.acos()
+    if type(value) is float:
+        return math.acos(value)
+    return math.acos(value) if isinstance(value, _FLOAT_TYPES) else value.acos()
 
 
 def atan2(y, x):
-    if is_float(y) and is_float(x):
+    if (type(y) is float or isinstance(y, _FLOAT_TYPES)) and (
+            type(x) is float or isinstance(x, _FLOAT_TYPES)):
         return math.atan2(y, x)
     if is_float(y):  # AutoDiffXd only defines atan2 as a method of the first argument.
         y = x * 0.0 + y
@@ -75,6 +107,10 @@ def symmetric_2x2_eigen(p, r, t):
     ``½ atan2(2r, p − t)`` is continuous wherever the eigenvalues are distinct.
     """
     mean = 0.5 * (p + t)
+    if type(p) is float and type(r) is float and type(t) is float:  # fast path
+        half_gap = math.sqrt(0.25 * (p - t) * (p - t) + r * r)
+        angle = 0.5 * math.atan2(2.0 * r, p - t)
+        return mean + half_gap, mean - half_gap, (math.cos(angle), math.sin(angle))
     half_gap = sqrt(0.25 * (p - t) * (p - t) + r * r)
     angle = 0.5 * atan2(2.0 * r, p - t)
     return mean + half_gap, mean - half_gap, (cos(angle), sin(angle))

@@ -1,0 +1,149 @@
+"""The scenario schema of models.scenario: the shipped paper.yaml is Scenario(), bad files
+are refused naming the key, YAML round trips."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from models.computed_torque import ControlLaw
+from models.scenario import (
+    PAPER_SCENARIO,
+    LegConfig,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+)
+from models.trajectory import paper_legs, paper_trajectory
+
+
+def test_paper_yaml_is_the_default_scenario():
+    assert PAPER_SCENARIO.is_file()
+    assert load_scenario() == Scenario()
+    assert load_scenario(PAPER_SCENARIO) == Scenario()
+    assert load_scenario(data=PAPER_SCENARIO.read_text()) == Scenario()
+
+
+def test_paper_scenario_validates_to_the_paper_trajectory():
+    plan = load_scenario().validate()
+    reference = paper_trajectory()
+    np.testing.assert_allclose(plan.crossing_times, reference.crossing_times, rtol=1e-12)
+    np.testing.assert_allclose(plan.crossing_times, [0.35, 1.15], atol=5e-3)
+    # The schema's default legs are Table 2 with the B→A erratum.
+    scenario = Scenario()
+    for config, leg in zip(scenario.trajectory.legs, paper_legs(), strict=True):
+        assert tuple(config.start) == leg.start and tuple(config.end) == leg.end
+        assert tuple(config.crossing.velocity) == leg.crossing.velocity
+        assert tuple(config.crossing.acceleration) == leg.crossing.acceleration
+    assert scenario.trajectory.legs[1].crossing.velocity == [0.0, 0.374]
+
+
+def test_derived_objects_carry_the_configured_values():
+    scenario = load_scenario(data="""
+controller:
+  kind: classical
+  natural_frequency: 20.0
+  damping_ratio: 0.5
+  epsilon: 0.05
+  model_scale: {inertia: [1.1, 0.9], mass: 1.2, friction: 0.5}
+""")
+    law = scenario.control_law()
+    assert isinstance(law, ControlLaw) and law.kind == "classical" and law.epsilon == 0.05
+    assert law.gains.kp == pytest.approx(400.0) and law.gains.kd == pytest.approx(20.0)
+    robot = scenario.five_bar()
+    np.testing.assert_allclose(law.model.proximal_inertias,
+                               np.multiply(robot.proximal_inertias, (1.1, 0.9)))
+    assert law.model.end_effector_mass == pytest.approx(1.2 * robot.end_effector_mass)
+    np.testing.assert_allclose(law.model.coulomb_friction,
+                               np.multiply(robot.coulomb_friction, 0.5))
+
+
+LEG1 = "{start: [0.0, 0.15], end: [0.0, 0.02], duration: 0.7, crossing: %s}"
+CROSSING = "{point: [-0.048, 0.067], time: 0.35, half_window: 0.1, velocity: [0.0, -0.374], %s}"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("controller: {kindd: robust}", r"\['kindd'\] were unknown"),
+    ("simulaton: {duration: 1.0}", r"\['simulaton'\] were unknown"),
+    ("trajectory: {legs: [{start: [0, 0.15], end: [0, 0.1], duration: 0.5, speed: 1}]}",
+     r"\['speed'\] were unknown"),
+    ("trajectory: {legs: [{start: [0.3, 0.3], end: [0.0, 0.15], duration: 0.5}]}",
+     r"trajectory: leg 1 start: point x = \(0\.3, 0\.3\) m is out of reach"),
+    ("trajectory: {legs: [%s]}" % (LEG1 % (CROSSING % "acceleration: [2.0, -0.469]")),
+     r"trajectory: leg 1 crossing: acceleration .* off the admissible direction"),
+    ("trajectory: {legs: [%s]}" % (LEG1 % (CROSSING % "acceleration_magnitude: 2.0, "
+                                                      "acceleration: [2.0, 0.469]")),
+     r"legs\[0\]\.crossing: give exactly one of acceleration"),
+    ("trajectory: {legs: [%s]}" % (LEG1 % (CROSSING % "time: 0.35")),
+     r"legs\[0\]\.crossing: give exactly one of acceleration"),
+    ("controller: {natural_frequency: 0.0}", r"controller\.natural_frequency = 0\.0 must be "
+                                             r"positive \[rad/s\]"),
+    ("controller: {damping_ratio: -1.0}", r"controller\.damping_ratio = -1\.0 must be positive"),
+    ("controller: {epsilon: 0.5}", r"controller\.epsilon = 0\.5 is outside the open interval"),
+    ("controller: {epsilon_s: 0.0}", r"controller\.epsilon_s = 0\.0 is outside"),
+    ("controller: {epsilon_s: -0.1}", r"controller\.epsilon_s = -0\.1 is outside"),
+    ("sensors: {delay_samples: -1}", r"sensors\.delay_samples = -1 must be ≥ 0"),
+    ("sensors: {encoder_counts_per_revolution: -4}",
+     r"sensors\.encoder_counts_per_revolution = -4 must be ≥ 0"),
+    ("controller: {period: 0.0}\nsensors: {delay_samples: 2}",
+     r"quantization and delay need a sampled controller"),
+    ("controller: {period: -0.001}", r"controller\.period = -0\.001 must be ≥ 0 s"),
+    ("controller: {kind: adaptive}", r"controller\.kind = 'adaptive' is not one of"),
+    ("controller: {torque_limit: 0.0}", r"controller\.torque_limit = 0\.0 must be positive"),
+    ("controller: {friction_smoothing_velocity: -1.0}",
+     r"controller\.friction_smoothing_velocity = -1\.0 must be ≥ 0"),
+    ("controller: {model_scale: {mass: 0.0}}", r"controller\.model_scale\.mass = 0\.0 must be"),
+    ("controller: {model_scale: {inertia: [1.0, -1.0]}}",
+     r"controller\.model_scale\.inertia\[1\] = -1\.0 must be positive"),
+    ("controller: {model_scale: {inertia: [1.0]}}", r"model_scale\.inertia needs 2 entries"),
+    ("simulation: {duration: 0.0}", r"simulation\.duration = 0\.0 must be positive \[s\]"),
+    ("simulation: {max_step: -1.0}", r"simulation\.max_step = -1\.0 must be positive"),
+    ("simulation: {plant: mujoco}", r"simulation\.plant = 'mujoco' is not one of"),
+    ("simulation: {integrator: euler}", r"simulation\.integrator = 'euler' is not one of"),
+    ("mechanism: slotted_five_bar", r"mechanism = 'slotted_five_bar'"),
+    ("robot: {proximal_lengths: [0.09, 0.0]}", r"robot: proximal_lengths must be positive"),
+    ("robot: {working_mode: [1]}", r"robot: working_mode must have 2 entries"),
+    ("sensors: {delay_samples: 1.5}", r"delay_samples"),
+])
+def test_bad_scenarios_are_refused_naming_the_key(text, message):
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(data=text).validate()
+
+
+def test_missing_file_is_refused(tmp_path):
+    with pytest.raises(ScenarioError, match="does not exist"):
+        load_scenario(tmp_path / "nope.yaml")
+
+
+def _modified() -> Scenario:
+    scenario = Scenario(name="variant")
+    scenario.controller.kind = "pd"
+    scenario.controller.torque_limit = 2.5
+    scenario.controller.friction_smoothing_velocity = 0.0
+    scenario.sensors.encoder_counts_per_revolution = 4096
+    scenario.sensors.delay_samples = 1
+    scenario.simulation.integrator = "radau3"
+    scenario.trajectory.legs[0].crossing = dataclasses.replace(
+        scenario.trajectory.legs[0].crossing, acceleration=None, acceleration_magnitude=2.05)
+    scenario.trajectory.legs.append(LegConfig(start=[0.0, 0.15], end=[0.02, 0.13],
+                                              duration=0.4, crossing=None))
+    return scenario
+
+
+@pytest.mark.parametrize("make", [Scenario, _modified], ids=["default", "modified"])
+def test_yaml_round_trip(make, tmp_path):
+    scenario = make()
+    text = scenario.to_yaml()
+    assert load_scenario(data=text) == scenario
+    path = tmp_path / "scenario.yaml"
+    path.write_text(text)
+    again = load_scenario(path)
+    assert again == scenario and again.to_yaml() == text
+
+
+def test_modified_scenario_validates():
+    plan = _modified().validate()
+    assert len(plan.legs) == 3 and len(plan.crossings) == 2
+    assert plan.sign_change_times == plan.crossing_times  # the plain third leg: no crossing
+    np.testing.assert_allclose(plan.crossings[0].acceleration,
+                               2.05 * plan.crossings[0].admissible_direction, rtol=1e-15)
