@@ -19,6 +19,70 @@ class ControllerDivergenceError(RuntimeError):
     """The law produced a non-finite torque (non-finite inputs or a singular model)."""
 
 
+# Machinery shared by the computed-torque blocks (this one and
+# blocks.slotted_computed_torque_controller): sampling with zero-order hold or direct
+# feedthrough, saturation, the divergence check. The laws themselves live in models/.
+def check_period(period) -> float:
+    """``period`` [s] as a float, refused unless finite and ≥ 0 (0 = continuous)."""
+    value = float(period)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"period must be ≥ 0 s (0 = continuous), got {period}")
+    return value
+
+
+def check_torque_limit(torque_limit) -> float | None:
+    """``torque_limit`` [N·m] as a float (``None``: no saturation), refused unless > 0."""
+    if torque_limit is not None and not float(torque_limit) > 0.0:
+        raise ValueError(f"torque_limit must be positive [N·m], got {torque_limit}")
+    return None if torque_limit is None else float(torque_limit)
+
+
+def saturate(demand, torque_limit: float | None) -> np.ndarray:
+    """``demand`` clipped to ``±torque_limit`` entry by entry (scalar-generic)."""
+    if torque_limit is None:
+        return demand
+    limit = torque_limit
+    return np.array([min(max(value_of(v), -limit), limit) + 0.0 * v
+                     if abs(value_of(v)) > limit else v for v in demand])
+
+
+def require_finite_torque(system, context, demand, inputs: str):
+    """Raise :class:`ControllerDivergenceError` (naming the block, time and ``inputs``)
+    unless every entry of ``demand`` is finite."""
+    if not all(math.isfinite(value_of(v)) for v in demand):
+        raise ControllerDivergenceError(
+            f"{system.get_name()}: non-finite torque {demand} at t = "
+            f"{value_of(context.get_time()):.4f} s ({inputs})")
+
+
+def declare_law_outputs(system, vector_type, outputs, compute, period: float):
+    """Declare the vector ``outputs`` (``(name, size)`` pairs, laid out one after the other
+    in the vector ``compute(context)`` returns) on ``system``. ``period > 0``: a discrete
+    state holds the vector (zero-order hold), updated every ``period`` and at
+    initialization; outputs depend on it only. ``period = 0``: outputs computed from the
+    inputs (direct feedthrough)."""
+    if period > 0.0:
+        held = system.DeclareDiscreteState(vector_type(np.zeros(sum(n for _, n in outputs))))
+
+        def update(context, discrete_state):
+            discrete_state.set_value(compute(context))
+
+        system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
+        system.DeclareInitializationDiscreteUpdateEvent(update)
+        tickets = {system.xd_ticket()}
+
+        def source(context):
+            return context.get_discrete_state(held).CopyToVector()
+    else:
+        tickets, source = {system.all_input_ports_ticket()}, compute
+    start = 0
+    for name, size in outputs:
+        system.DeclareVectorOutputPort(
+            name, size, lambda context, output, a=start, b=start + size:
+            output.SetFromVector(source(context)[a:b]), prerequisites_of_calc=tickets)
+        start += size
+
+
 @TemplateSystem.define("SingularityRobustComputedTorqueController_")
 def SingularityRobustComputedTorqueController_(T):
     class Impl(LeafSystem_[T]):
@@ -72,28 +136,12 @@ def SingularityRobustComputedTorqueController_(T):
                        torque_limit: float | None = None, converter=None):
             LeafSystem_[T].__init__(self, converter)
             self.law = law
-            self.period = float(period)
-            if not (math.isfinite(self.period) and self.period >= 0.0):
-                raise ValueError(f"period must be ≥ 0 s (0 = continuous), got {period}")
-            if torque_limit is not None and not float(torque_limit) > 0.0:
-                raise ValueError(f"torque_limit must be positive [N·m], got {torque_limit}")
-            self.torque_limit = None if torque_limit is None else float(torque_limit)
+            self.period = check_period(period)
+            self.torque_limit = check_torque_limit(torque_limit)
             for name, size in (("estimated_state", 4), ("desired_state", 4),
                                ("desired_acceleration", 2), ("estimated_end_effector_state", 4)):
                 self.DeclareVectorInputPort(name, size)
-            if self.period > 0.0:
-                self._held = self.DeclareDiscreteState(BasicVector_[T](np.zeros(7)))
-                self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
-                self.DeclareInitializationDiscreteUpdateEvent(self._update)
-                tickets, source = {self.xd_ticket()}, self._held_outputs
-            else:
-                tickets, source = {self.all_input_ports_ticket()}, self._compute
-            start = 0
-            for name, size in _OUTPUTS:
-                self.DeclareVectorOutputPort(
-                    name, size, lambda context, output, a=start, b=start + size:
-                    output.SetFromVector(source(context)[a:b]), prerequisites_of_calc=tickets)
-                start += size
+            declare_law_outputs(self, BasicVector_[T], _OUTPUTS, self._compute, self.period)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, law=other.law, period=other.period,
@@ -109,25 +157,12 @@ def SingularityRobustComputedTorqueController_(T):
                                      q_dot=state[2:], q_d=desired[:2], q_dot_d=desired[2:],
                                      q_ddot_d=q_ddot_d)
             demand = result.torque
-            if not all(math.isfinite(value_of(v)) for v in demand):
-                raise ControllerDivergenceError(
-                    f"{self.get_name()}: non-finite torque {demand} at t = "
-                    f"{value_of(context.get_time()):.4f} s (estimated state {state}, "
-                    f"end-effector {end_effector})")
-            actuation = demand
-            if self.torque_limit is not None:
-                limit = self.torque_limit
-                actuation = np.array([min(max(value_of(v), -limit), limit) + 0.0 * v
-                                      if abs(value_of(v)) > limit else v for v in demand])
+            require_finite_torque(self, context, demand,
+                                  f"estimated state {state}, end-effector {end_effector}")
+            actuation = saturate(demand, self.torque_limit)
             return np.array([actuation[0], actuation[1], demand[0], demand[1],
                              result.sigma + 0.0 * demand[0], result.sigma_s + 0.0 * demand[0],
                              result.inverse_condition + 0.0 * demand[0]])
-
-        def _update(self, context, discrete_state):
-            discrete_state.set_value(self._compute(context))
-
-        def _held_outputs(self, context) -> np.ndarray:
-            return context.get_discrete_state(self._held).CopyToVector()
 
     return Impl
 

@@ -105,10 +105,8 @@ def FiveBarPlant_(T):
 
         def _calc_joint_state(self, context, output):
             s = context.get_continuous_state_vector().CopyToVector().tolist()
-            x, x_dot = s[:2], s[2:]
-            q = self.robot.inverse_geometry(x)
-            q_dot = self.robot.joint_velocity(x, q, x_dot)
-            output.SetFromVector(np.array([q[0], q[1], q_dot[0], q_dot[1]]))
+            q, q_dot, _ = self.robot.joint_motion(s[:2], s[2:])
+            output.SetFromVector(np.array(q + q_dot))
 
         def _calc_end_effector_state(self, context, output):
             output.SetFromVector(context.get_continuous_state_vector().CopyToVector())

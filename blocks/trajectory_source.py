@@ -26,7 +26,8 @@ def FiveBarTrajectorySource_(T):
             - planned_assembly_mode
 
         ``trajectory`` is a :class:`models.trajectory.CrossingTrajectory` (Table 2 or any
-        validated sequence of legs) or a :class:`models.trajectory.HoldPosition`. Joint
+        validated sequence of legs), a :class:`models.trajectory.HoldPosition`, or any
+        object with their ``references(t)`` and ``assembly_mode(t)``. Joint
         references come from the inverse geometry and the loop closures:
         ``q_d = IGM(x_d)``, ``q̇_d = −B⁻¹A ẋ_d``, ``q̈_d = −B⁻¹(A ẍ_d + b)``.
 
@@ -58,8 +59,7 @@ def FiveBarTrajectorySource_(T):
         def _values(self, context):
             t = value_of(context.get_time())
             if t != self._last_time:
-                x, x_dot, x_ddot = self.trajectory.cartesian(t)
-                q, q_dot, q_ddot = self.trajectory.joint(t)
+                x, x_dot, x_ddot, q, q_dot, q_ddot = self.trajectory.references(t)
                 self._last_values = (np.concatenate([q, q_dot]), q_ddot,
                                      np.concatenate([x, x_dot]), x_ddot,
                                      np.array([float(self.trajectory.assembly_mode(t))]))

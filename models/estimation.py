@@ -20,18 +20,18 @@ import numpy as np
 
 from models.five_bar import FiveBar
 from models.parallel_robot import proximity_blend
-from models.scalar import sqrt, symmetric_2x2_eigen, value_of
+from models.scalar import sqrt, symmetric_2x2_eigen, unpack2, value_of
 
 
 def select_branch(robot: FiveBar, q, prediction) -> tuple[np.ndarray, int, bool]:
     """The forward-geometry solution nearest ``prediction``: ``(x, assembly_mode, clamped)``."""
-    x_plus, x_minus, clamped = robot.forward_geometry_branches(q)
-    px, py = value_of(prediction[0]), value_of(prediction[1])
-    d_plus = (value_of(x_plus[0]) - px) ** 2 + (value_of(x_plus[1]) - py) ** 2
-    d_minus = (value_of(x_minus[0]) - px) ** 2 + (value_of(x_minus[1]) - py) ** 2
+    xp0, xp1, xm0, xm1, clamped = robot.forward_geometry_scalars(*unpack2(q))
+    p0, p1 = value_of(prediction[0]), value_of(prediction[1])
+    d_plus = (value_of(xp0) - p0) ** 2 + (value_of(xp1) - p1) ** 2
+    d_minus = (value_of(xm0) - p0) ** 2 + (value_of(xm1) - p1) ** 2
     if d_plus <= d_minus:
-        return x_plus, 1, clamped
-    return x_minus, -1, clamped
+        return np.array([xp0, xp1]), 1, clamped
+    return np.array([xm0, xm1]), -1, clamped
 
 
 def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_desired,

@@ -251,12 +251,23 @@ class FiveBar:
         tangent point in the limit and the continuous extension of the two solutions.
         ``clamped`` tells that this happened. Coincident elbows raise ``ValueError``.
         """
-        (e1x, e1y), (e2x, e2y) = self.elbows(q)
+        xp0, xp1, xm0, xm1, clamped = self.forward_geometry_scalars(*unpack2(q))
+        return np.array([xp0, xp1]), np.array([xm0, xm1]), clamped
+
+    def forward_geometry_scalars(self, q0, q1):
+        """:meth:`forward_geometry_branches` on scalars:
+        ``(x_plus_0, x_plus_1, x_minus_0, x_minus_1, clamped)``."""
+        a1x, a1y, a2x, a2y, l1a, l1b = self._loop_constants
+        if type(q0) is float and type(q1) is float:
+            c1, s1, c2, s2 = _cos(q0), _sin(q0), _cos(q1), _sin(q1)
+        else:
+            c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
+        e1x, e1y = a1x + l1a * c1, a1y + l1a * s1
         l2a, l2b = self.distal_lengths
-        dx, dy = e2x - e1x, e2y - e1y
+        dx, dy = a2x + l1b * c2 - e1x, a2y + l1b * s2 - e1y
         d2 = dx * dx + dy * dy
         if value_of(d2) < 1e-24:
-            raise ValueError(f"coincident elbows at q = {np.asarray(q, dtype=float)}: "
+            raise ValueError(f"coincident elbows at q = ({value_of(q0)}, {value_of(q1)}): "
                              "forward geometry undefined")
         d = sqrt(d2)
         ex, ey = dx / d, dy / d
@@ -265,9 +276,7 @@ class FiveBar:
         clamped = value_of(h2) <= 0.0
         h = 0.0 * h2 if clamped else sqrt(h2)
         mx, my = e1x + a * ex, e1y + a * ey
-        x_plus = np.array([mx - h * ey, my + h * ex])
-        x_minus = np.array([mx + h * ey, my - h * ex])
-        return x_plus, x_minus, clamped
+        return mx - h * ey, my + h * ex, mx + h * ey, my - h * ex, clamped
 
     def forward_geometry(self, q, assembly_mode: int) -> np.ndarray:
         """End-effector point for joint angles ``q`` in assembly mode ±1 (= sign det A)."""
@@ -337,6 +346,24 @@ class FiveBar:
     def acceleration_bias(self, x, q, x_dot, q_dot) -> np.ndarray:
         """``b`` of the second-order loop closure ``A ẍ + B q̈ + b = 0`` (eq. 26) [m²/s²]."""
         return np.array(self.bias_terms(x, q, x_dot, q_dot))
+
+    def joint_motion(self, x, x_dot, x_ddot=None) -> tuple[list, list, list | None]:
+        """``(q, q̇, q̈)`` of an end-effector motion in one pass (the per-tick path of the
+        plant's outputs and the references): inverse geometry, ``q̇ = −B⁻¹A ẋ`` and, when
+        ``x_ddot`` is given, ``q̈ = −B⁻¹(A ẍ + b)``; lists of scalars."""
+        x0, x1 = unpack2(x)
+        xd0, xd1 = unpack2(x_dot)
+        q0, q1 = self._joint_angles((x0, x1))
+        c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_vectors(x0, x1, q0, q1)
+        if b11 == 0.0 or b22 == 0.0:
+            self._check_type1(b11, b22, (x0, x1))
+        qd0, qd1 = -(r1x * xd0 + r1y * xd1) / b11, -(r2x * xd0 + r2y * xd1) / b22
+        if x_ddot is None:
+            return [q0, q1], [qd0, qd1], None
+        xdd0, xdd1 = unpack2(x_ddot)
+        b1, b2 = self._velocity_bias(c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd0, qd1)
+        return ([q0, q1], [qd0, qd1],
+                [-(r1x * xdd0 + r1y * xdd1 + b1) / b11, -(r2x * xdd0 + r2y * xdd1 + b2) / b22])
 
     def joint_velocity(self, x, q, x_dot) -> np.ndarray:
         """``q̇ = −B⁻¹ A ẋ`` [rad/s] (defined away from Type 1)."""

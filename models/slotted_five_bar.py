@@ -48,7 +48,7 @@ Scalar-generic (float / AutoDiffXd) where the plant and controller will be conve
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -64,6 +64,11 @@ from models.parallel_robot import (
 from models.scalar import cos, sin, value_of
 
 LPJTS_CONTROLLER_KINDS = ("robust", "classical")
+#: Wrench projections of the robust law: ``"paper"`` (eqs. 49-52 transposed to ``Jd``: the
+#: whole θ component of ``w_p`` scaled by ``σ_s``), ``"slot_share"`` (only the slot's own
+#: share ``−τ_d,θ`` of it scaled, the five-bar's cross-slot wrench kept), ``"none"``
+#: (``σ_s = 1``: the σ_p blend without projection, to show what the projection is for).
+LPJTS_PROJECTIONS = ("paper", "slot_share", "none")
 
 
 class SlottedState(NamedTuple):
@@ -171,6 +176,36 @@ class SlottedFiveBar:
     def issue_prototype(cls) -> SlottedFiveBar:
         """The paper's five-bar, A3 = (0, 0.13) m, I3 = 1e-3 kg·m², m_s = 0.05 kg."""
         return cls()
+
+    DYNAMIC_PARAMETER_NAMES = FiveBar.DYNAMIC_PARAMETER_NAMES + ("I3", "m_s")
+
+    def dynamic_parameter_vector(self) -> np.ndarray:
+        """The five-bar's :meth:`FiveBar.dynamic_parameter_vector` followed by ``I3``
+        [kg·m²] and ``m_s`` [kg] (layout :attr:`DYNAMIC_PARAMETER_NAMES`): what a Drake block
+        declares as numeric Parameters."""
+        return np.array([*self.five_bar.dynamic_parameter_vector(), self.slot_inertia,
+                         self.slider_mass])
+
+    def with_dynamic_parameters(self, vector) -> SlottedFiveBar:
+        """A copy with the dynamic parameters of :meth:`dynamic_parameter_vector`."""
+        values = [value_of(p) for p in vector]
+        n = len(FiveBar.DYNAMIC_PARAMETER_NAMES)
+        if len(values) != n + 2:
+            raise ValueError(f"expected {n + 2} dynamic parameters "
+                             f"{self.DYNAMIC_PARAMETER_NAMES}, got {len(values)}")
+        return replace(self, five_bar=self.five_bar.with_dynamic_parameters(values[:n]),
+                       slot_inertia=values[n], slider_mass=values[n + 1])
+
+    def with_model_scale(self, *, inertia=(1.0, 1.0), mass: float = 1.0,
+                         friction: float = 1.0, slot_inertia: float = 1.0,
+                         slider_mass: float = 1.0) -> SlottedFiveBar:
+        """A copy whose dynamic parameters are scaled (a controller's imperfect model):
+        the five-bar's by :meth:`FiveBar.with_model_scale`, ``I3`` and ``m_s`` by
+        ``slot_inertia`` and ``slider_mass``."""
+        return replace(self, five_bar=self.five_bar.with_model_scale(
+            inertia=inertia, mass=mass, friction=friction),
+            slot_inertia=self.slot_inertia * float(slot_inertia),
+            slider_mass=self.slider_mass * float(slider_mass))
 
     # ----------------------------------------------------------------- configuration maps
     def platform_point(self, theta, rho) -> np.ndarray:
@@ -414,8 +449,8 @@ class SlottedFiveBar:
     # ----------------------------------------------------------------- inverse dynamics
     def computed_torque(self, *, kind: str, state: SlottedState, u, q_dot_desired,
                         epsilon_p: float = 0.005, epsilon_s: float = 0.005,
-                        friction_smoothing_velocity: float | None = None
-                        ) -> LPJTSComputedTorque:
+                        friction_smoothing_velocity: float | None = None,
+                        projection: str = "paper") -> LPJTSComputedTorque:
         """Torque of the selected law at ``state`` for commanded active acceleration ``u``
         [rad/s²] (eq. 55); friction on the desired joint velocity ``q_dot_desired``.
 
@@ -436,6 +471,13 @@ class SlottedFiveBar:
           platform) has ``u·μ = w_p,ρ`` and ``u⊥·μ = σ_s w_p,θ / ρ`` — dropped, not divided,
           when ``σ_s = 0`` — and ``τ = B A⁻ᵀ μ``.
 
+        ``projection`` (robust law only, :data:`LPJTS_PROJECTIONS`): ``"paper"`` as above;
+        ``"slot_share"``: ``u⊥·μ = u⊥·w_T2 − σ_s τ_d,θ / ρ`` (``w_p,θ = −τ_d,θ + ρ u⊥·w_T2``:
+        only the slot's own share is scaled, the five-bar's cross-slot wrench ``u⊥·w_T2``,
+        which needs no division, is kept); ``"none"``: ``σ_s = 1`` (no projection; raises
+        ``ZeroDivisionError`` at ``ρ = 0``, spikes near it). All three equal the classical
+        model where ``σ_s = 1``.
+
         ``kind="classical"``: ``σ_p = σ_s = 1`` everywhere (``Jd⁻¹``, eq. 12); raises
         ``ZeroDivisionError`` at ``ρ = 0`` and diverges as ``1/(t − t_s)`` near it unless
         ``θ̈(t_s) = 0``. Scalar-generic; thresholds are not validated here (see
@@ -450,6 +492,9 @@ class SlottedFiveBar:
         if value_of(det) == 0.0 or value_of(b11) == 0.0 or value_of(b22) == 0.0:
             raise ValueError(f"the LPJTS law needs A and B regular (det A = {value_of(det):.3g} "
                              f"m², B = diag({value_of(b11):.3g}, {value_of(b22):.3g}) m²)")
+        if projection not in LPJTS_PROJECTIONS:
+            raise ValueError(f"unknown LPJTS projection {projection!r}; expected one of "
+                             f"{LPJTS_PROJECTIONS}")
         abs_rho = _abs(rho)
         if kind == "classical":
             if value_of(rho) == 0.0:
@@ -458,7 +503,13 @@ class SlottedFiveBar:
             sigma_p = sigma_s = 1.0
         elif kind == "robust":
             sigma_p = proximity_blend(abs_rho, epsilon_p)
-            sigma_s = proximity_blend(abs_rho, epsilon_s)
+            if projection == "none":
+                if value_of(rho) == 0.0:
+                    raise ZeroDivisionError("without the wrench projection the law divides by "
+                                            "det Jd = −ρ = 0 (the pin is over the pivot A3)")
+                sigma_s = 1.0
+            else:
+                sigma_s = proximity_blend(abs_rho, epsilon_s)
         else:
             raise ValueError(f"unknown LPJTS controller kind {kind!r}; expected one of "
                              f"{LPJTS_CONTROLLER_KINDS}")
@@ -483,13 +534,21 @@ class SlottedFiveBar:
         tau_d0, tau_d1 = inertia * theta_ddot + c_theta, ms * rho_ddot + c_rho
         t1, t2 = (z1 * u[0] + f1) / b11, (z2 * u[1] + f2) / b22
         w0, w1 = r1x * t1 + r2x * t2 - m * xdd0, r1y * t1 + r2y * t2 - m * xdd1  # w_T2
-        wp_theta = -tau_d0 + rho * (-s * w0 + c * w1)
+        w_across = -s * w0 + c * w1
+        wp_theta = -tau_d0 + rho * w_across
         wp_rho = -tau_d1 + c * w0 + s * w1
         # Projected solve of J_pᵀ τ = w_p: μ = u w_p,ρ + u⊥ σ_s w_p,θ / ρ, τ = B A⁻ᵀ μ.
-        if value_of(sigma_s) > 0.0:
-            mu_across = sigma_s * wp_theta / rho
+        if projection == "slot_share" and kind == "robust":
+            dropped = -(1.0 - sigma_s) * tau_d0
+            mu_across = w_across
+            if value_of(sigma_s) > 0.0:
+                mu_across = w_across - sigma_s * tau_d0 / rho
         else:
-            mu_across = 0.0 * wp_theta
+            dropped = (1.0 - sigma_s) * wp_theta
+            if value_of(sigma_s) > 0.0:
+                mu_across = sigma_s * wp_theta / rho
+            else:
+                mu_across = 0.0 * wp_theta
         mu0, mu1 = c * wp_rho - s * mu_across, s * wp_rho + c * mu_across
         nu1, nu2 = (r2y * mu0 - r2x * mu1) / det, (r1x * mu1 - r1y * mu0) / det
         return LPJTSComputedTorque(
@@ -497,13 +556,13 @@ class SlottedFiveBar:
             inverse_condition=abs_rho, passive_acceleration=np.array([theta_ddot, rho_ddot]),
             platform_acceleration=np.array([xdd0, xdd1]),
             passive_wrench=np.array([wp_theta, wp_rho]),
-            dropped_wrench=(1.0 - sigma_s) * wp_theta)
+            dropped_wrench=dropped)
 
     def inverse_dynamics(self, passive, passive_velocity, passive_acceleration, *,
                          kind: str = "classical", epsilon_p: float = 0.005,
                          epsilon_s: float = 0.005,
-                         friction_smoothing_velocity: float | None = None
-                         ) -> LPJTSComputedTorque:
+                         friction_smoothing_velocity: float | None = None,
+                         projection: str = "paper") -> LPJTSComputedTorque:
         """The selected law for a planned motion ``(θ, ρ)`` and its derivatives: the state
         from :meth:`state`, ``u = q̈_a`` from :meth:`active_acceleration`, friction on the
         planned ``q̇_a``. ``kind="classical"`` is the exact inverse dynamics (12) away from
@@ -512,7 +571,8 @@ class SlottedFiveBar:
         u = self.active_acceleration(state, passive_acceleration)
         return self.computed_torque(kind=kind, state=state, u=u, q_dot_desired=state.q_dot,
                                     epsilon_p=epsilon_p, epsilon_s=epsilon_s,
-                                    friction_smoothing_velocity=friction_smoothing_velocity)
+                                    friction_smoothing_velocity=friction_smoothing_velocity,
+                                    projection=projection)
 
 
 @dataclass(frozen=True)
@@ -520,7 +580,8 @@ class SlottedControlLaw:
     """A configured joint-space law for the slotted five-bar: the controller's model,
     ``kind`` (``"robust"`` or ``"classical"``), PD gains of eq. (55), thresholds
     ``epsilon_p`` (eq. 42) and ``epsilon_s`` (projection) on ``1/κ(Jd) = |ρ|`` **in metres**
-    (default 5 mm), validated once. :meth:`torque` is the per-tick call."""
+    (default 5 mm), ``projection`` of the robust law (:data:`LPJTS_PROJECTIONS`, default the
+    paper's), validated once. :meth:`torque` is the per-tick call."""
 
     model: SlottedFiveBar
     kind: str = "robust"
@@ -528,8 +589,12 @@ class SlottedControlLaw:
     epsilon_p: float = 0.005
     epsilon_s: float = 0.005
     friction_smoothing_velocity: float | None = None
+    projection: str = "paper"
 
     def __post_init__(self):
+        if self.projection not in LPJTS_PROJECTIONS:
+            raise ValueError(f"projection {self.projection!r} is not one of "
+                             f"{LPJTS_PROJECTIONS}")
         if self.kind not in LPJTS_CONTROLLER_KINDS:
             raise ValueError(f"controller kind {self.kind!r} is not one of "
                              f"{LPJTS_CONTROLLER_KINDS}")
@@ -544,4 +609,5 @@ class SlottedControlLaw:
         u = outer_loop_acceleration(state.q, state.q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
         return self.model.computed_torque(
             kind=self.kind, state=state, u=u, q_dot_desired=q_dot_d, epsilon_p=self.epsilon_p,
-            epsilon_s=self.epsilon_s, friction_smoothing_velocity=self.friction_smoothing_velocity)
+            epsilon_s=self.epsilon_s, friction_smoothing_velocity=self.friction_smoothing_velocity,
+            projection=self.projection)

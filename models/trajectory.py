@@ -340,10 +340,13 @@ class CrossingTrajectory:
     def joint(self, t: float):
         """``(q_d, q̇_d, q̈_d)`` from the inverse geometry: ``q̇_d = −B⁻¹A ẋ_d``,
         ``q̈_d = −B⁻¹(A ẍ_d + b)``."""
+        return self.references(t)[3:]
+
+    def references(self, t: float):
+        """``(x_d, ẋ_d, ẍ_d, q_d, q̇_d, q̈_d)`` at ``t`` in one pass (the per-tick call)."""
         x, x_dot, x_ddot = self.cartesian(t)
-        q = self.robot.inverse_geometry(x)
-        q_dot = self.robot.joint_velocity(x, q, x_dot)
-        return q, q_dot, self.robot.joint_acceleration(x, q, x_dot, q_dot, x_ddot)
+        q, q_dot, q_ddot = self.robot.joint_motion(x, x_dot, x_ddot)
+        return x, x_dot, x_ddot, np.array(q), np.array(q_dot), np.array(q_ddot)
 
     def assembly_mode(self, t: float) -> int:
         """Planned assembly mode: the initial one, flipped at each planned crossing."""
@@ -414,6 +417,9 @@ class HoldPosition:
 
     def joint(self, t: float):
         return self._q.copy(), np.zeros(2), np.zeros(2)
+
+    def references(self, t: float):
+        return (*self.cartesian(t), *self.joint(t))
 
     def assembly_mode(self, t: float) -> int:
         return self.initial_assembly_mode
