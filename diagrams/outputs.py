@@ -57,7 +57,7 @@ def write_outputs(result, out_dir: Path, *, figures: bool = True) -> dict:
              "log_csv": out_dir / "log.csv"}
     metrics = {"scenario": result.scenario.name, "controller": result.scenario.controller.kind,
                **result.metrics}
-    paths["metrics"].write_text(json.dumps(_jsonable(metrics), indent=2) + "\n")
+    paths["metrics"].write_text(json.dumps(jsonable(metrics), indent=2) + "\n")
     np.savez_compressed(paths["log_npz"], **result.log)
     headers, table = log_columns(result.log)
     np.savetxt(paths["log_csv"], table, delimiter=",", header=",".join(headers), comments="",
@@ -70,12 +70,12 @@ def write_outputs(result, out_dir: Path, *, figures: bool = True) -> dict:
     return paths
 
 
-def _jsonable(value):
+def jsonable(value):
     """JSON has no inf/NaN: they become null (and numpy scalars Python numbers)."""
     if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
+        return {k: jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.generic):
         value = value.item()
     if isinstance(value, float) and not math.isfinite(value):

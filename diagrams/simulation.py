@@ -89,7 +89,30 @@ def simulate(scenario: Scenario, *, duration: float | None = None,
     before anything is simulated.
     """
     closed_loop = closed_loop or build_five_bar_diagram(scenario)
-    duration = scenario.simulation.duration if duration is None else float(duration)
+    run = run_closed_loop(closed_loop, duration)
+    metrics = compute_metrics(closed_loop, run.log, failure=run.failure,
+                              wall_time=run.wall_time, simulated_time=run.simulated_time)
+    return SimulationResult(scenario=scenario, closed_loop=closed_loop, log=run.log,
+                            metrics=metrics, failure=run.failure,
+                            extras={"integrator_steps": run.integrator_steps})
+
+
+@dataclass
+class ClosedLoopRun:
+    """The raw outcome of :func:`run_closed_loop`."""
+
+    log: dict
+    failure: str | None
+    wall_time: float
+    simulated_time: float
+    integrator_steps: int
+
+
+def run_closed_loop(closed_loop, duration: float | None = None) -> ClosedLoopRun:
+    """Simulate a built closed loop (any mechanism whose subsystems follow the names of
+    :func:`configure_simulator`) for ``duration`` (default the scenario's), stopping on
+    divergence or a block's error, and collect its logs."""
+    duration = closed_loop.scenario.simulation.duration if duration is None else float(duration)
     simulator = configure_simulator(closed_loop)
     failure = None
     wall_start = time.perf_counter()
@@ -100,13 +123,9 @@ def simulate(scenario: Scenario, *, duration: float | None = None,
         failure = f"stopped at t = {simulator.get_context().get_time():.4f} s: {error}"
     wall_time = time.perf_counter() - wall_start
     context = simulator.get_context()
-    log = logged(closed_loop, context)
-    metrics = compute_metrics(closed_loop, log, failure=failure, wall_time=wall_time,
-                              simulated_time=context.get_time())
-    return SimulationResult(scenario=scenario, closed_loop=closed_loop, log=log,
-                            metrics=metrics, failure=failure,
-                            extras={"integrator_steps":
-                                    simulator.get_integrator().get_num_steps_taken()})
+    return ClosedLoopRun(log=logged(closed_loop, context), failure=failure, wall_time=wall_time,
+                         simulated_time=context.get_time(),
+                         integrator_steps=simulator.get_integrator().get_num_steps_taken())
 
 
 def sign_changes(times: np.ndarray, values: np.ndarray) -> list[float]:

@@ -61,7 +61,7 @@ from models.parallel_robot import (
     check_threshold,
     proximity_blend,
 )
-from models.scalar import cos, sin, value_of
+from models.scalar import atan2, cos, sin, sqrt, value_of
 
 LPJTS_CONTROLLER_KINDS = ("robust", "classical")
 #: Wrench projections of the robust law: ``"paper"`` (eqs. 49-52 transposed to ``Jd``: the
@@ -257,6 +257,42 @@ class SlottedFiveBar:
             raise ZeroDivisionError("θ̇ is not observable from ẋ at the LPJTS (ρ = 0)")
         c, s = cos(theta), sin(theta)
         return ((-s * x_dot[0] + c * x_dot[1]) / rho, c * x_dot[0] + s * x_dot[1])
+
+    # ----------------------------------------------------------------- estimation
+    def passive_state_from_slot_encoder(self, x, x_dot, theta, theta_dot) -> tuple:
+        """``(θ, ρ, θ̇, ρ̇)`` from the platform ``x, ẋ`` (five-bar FGM) and a slot encoder's
+        ``θ, θ̇``: ``ρ = u(θ)·(x − A3)``, ``ρ̇ = u(θ)·ẋ`` (valid through ``ρ = 0``: θ is
+        measured, not inferred). Scalar-generic."""
+        c, s = cos(theta), sin(theta)
+        rho = c * (x[0] - self.pivot[0]) + s * (x[1] - self.pivot[1])
+        return theta, rho, theta_dot, c * x_dot[0] + s * x_dot[1]
+
+    def passive_state_from_reference(self, x, x_dot, theta_reference, theta_dot_reference,
+                                     epsilon: float) -> tuple:
+        """``(θ, ρ, θ̇, ρ̇, σ)`` from the platform ``x, ẋ`` alone, θ disambiguated and, near
+        the pivot where it is unobservable (like ``ker A`` at Type 2), taken from the
+        reference (paper §3.4: valid while tracking is reliable).
+
+        ``θ_x = atan2(x − A3) + kπ`` nearest ``θ_ref``; ``σ = σ(|ρ_x|, ε)`` (eq. 39 on
+        ``|ρ_x| = |x − A3|`` [m]); ``θ = σ θ_x + (1 − σ) θ_ref``; ``ρ = u(θ)·(x − A3)``,
+        ``ρ̇ = u(θ)·ẋ``; ``θ̇ = σ u⊥(θ)·ẋ / ρ + (1 − σ) θ̇_ref``. With ``σ = 1`` the result is
+        :meth:`passive_coordinates` and :meth:`passive_velocity_from_platform` exactly.
+        Scalar-generic."""
+        rx, ry = x[0] - self.pivot[0], x[1] - self.pivot[1]
+        distance = sqrt(rx * rx + ry * ry)
+        sigma = proximity_blend(distance, epsilon)
+        theta = theta_reference
+        if value_of(sigma) > 0.0:
+            angle = atan2(ry, rx)
+            turns = round((value_of(theta_reference) - value_of(angle)) / math.pi)
+            theta = sigma * (angle + turns * math.pi) + (1.0 - sigma) * theta_reference
+        c, s = cos(theta), sin(theta)
+        rho = c * rx + s * ry
+        theta_dot = theta_dot_reference
+        if value_of(sigma) > 0.0:
+            theta_dot = (sigma * (-s * x_dot[0] + c * x_dot[1]) / rho
+                         + (1.0 - sigma) * theta_dot_reference)
+        return theta, rho, theta_dot, c * x_dot[0] + s * x_dot[1], sigma
 
     # ----------------------------------------------------------------- kinematic matrices
     def kinematic_matrices(self, x, q) -> tuple[np.ndarray, np.ndarray]:

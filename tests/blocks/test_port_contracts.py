@@ -9,13 +9,20 @@ from blocks.actuator_friction import FiveBarActuatorFriction
 from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
 from blocks.five_bar_plant import FiveBarPlant
 from blocks.joint_encoder import JointEncoder
+from blocks.slot_state_estimator import SlotStateEstimator
+from blocks.slotted_computed_torque_controller import SlottedComputedTorqueController
+from blocks.slotted_five_bar_plant import SlottedFiveBarPlant
+from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
 from models.computed_torque import ControlLaw
 from models.five_bar import FiveBar
+from models.lpjts_trajectory import ArchTrajectory
+from models.slotted_five_bar import SlottedControlLaw, SlottedFiveBar
 from models.trajectory import paper_trajectory
 
 ROBOT = FiveBar.paper_prototype()
+SLOTTED = SlottedFiveBar.issue_prototype()
 
 
 def _ports_in_docstring(system_class):
@@ -55,6 +62,15 @@ BLOCKS = {
         law=ControlLaw(model=ROBOT), period=0.001),
     "controller_continuous": lambda: SingularityRobustComputedTorqueController(
         law=ControlLaw(model=ROBOT), period=0.0),
+    "slotted_plant": lambda: SlottedFiveBarPlant(robot=SLOTTED),
+    "slotted_source": lambda: SlottedFiveBarTrajectorySource(trajectory=ArchTrajectory(SLOTTED)),
+    "slot_estimator_encoder": lambda: SlotStateEstimator(robot=SLOTTED),
+    "slot_estimator_reference": lambda: SlotStateEstimator(robot=SLOTTED,
+                                                           theta_source="reference"),
+    "slotted_controller_sampled": lambda: SlottedComputedTorqueController(
+        law=SlottedControlLaw(model=SLOTTED), period=0.001),
+    "slotted_controller_continuous": lambda: SlottedComputedTorqueController(
+        law=SlottedControlLaw(model=SLOTTED, kind="classical"), period=0.0),
 }
 
 # Float-only helper blocks of the MultibodyPlant adapter: documented ports only.
@@ -82,6 +98,15 @@ FEEDTHROUGH = [
     ("controller_sampled", "estimated_state", "actuation", False),
     ("controller_continuous", "estimated_state", "actuation", True),
     ("controller_continuous", "desired_acceleration", "sigma", True),
+    ("slotted_plant", "actuation", "joint_state", False),
+    ("slotted_plant", "actuation", "passive_joint_state", False),
+    ("slot_estimator_encoder", "measured_slot_state", "estimated_passive_joint_state", True),
+    ("slot_estimator_reference", "estimated_end_effector_state",
+     "estimated_passive_joint_state", True),
+    ("slotted_controller_sampled", "estimated_passive_joint_state", "actuation", False),
+    ("slotted_controller_sampled", "estimated_state", "sigma_p", False),
+    ("slotted_controller_continuous", "estimated_passive_joint_state", "actuation", True),
+    ("slotted_controller_continuous", "desired_acceleration", "inverse_condition", True),
 ]
 
 
