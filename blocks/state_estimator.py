@@ -11,6 +11,7 @@ from models.estimation import end_effector_velocity_estimate, select_branch
 from models.five_bar import FiveBar
 from models.parallel_robot import check_threshold
 from models.scalar import value_of
+from models.scenario import KERNEL_VELOCITY_SOURCES
 
 
 @TemplateSystem.define("FiveBarStateEstimator_")
@@ -31,14 +32,25 @@ def FiveBarStateEstimator_(T):
             - assembly_mode
 
         Position: of the two forward-geometry solutions (circles of radius ``l2_i`` about
-        the elbows) the one nearest the *prediction* ``x_prev + (t − t_prev) ẋ_prev`` is
-        chosen, so the estimate follows the robot through a Type 2 crossing (the nearest
-        to ``x_prev`` would mirror back). Circles that miss each other (noise near the
-        singularity) are clamped to the tangent point, never NaN.
+        the elbows) the one nearest the *prediction* ``x_a + (t − t_a) ẋ_a`` is chosen, so
+        the estimate follows the robot through a Type 2 crossing (the nearest to the
+        previous estimate would mirror back). The anchor ``(x_a, ẋ_a, t_a)`` is the last
+        estimate whose two solutions were at least ``ambiguity_distance`` [m] apart (at
+        most ``max_anchor_age`` [s] old): quantized encoders keep the solutions about
+        ``sqrt(2 l2 δ)`` apart near the locus (0.8 mm for 2^17 counts), more than the
+        robot moves in one period, so re-anchoring on the chosen branch at every sample
+        would snap back to the old branch (see :mod:`models.estimation`). Circles that
+        miss each other (noise near the singularity) are clamped to the tangent point,
+        never NaN; the prediction's side of the elbows' line then gives the mode.
 
         Velocity: ``ẋ = −A⁻¹B q̇`` with the component along ``ker A``, unobservable near the
-        locus, blended with the desired end-effector velocity's by ``σ(1/κ(A), ε)`` of
-        eq. (39) (:func:`models.estimation.end_effector_velocity_estimate`).
+        locus, blended by ``σ(1/κ(A), ε)`` of eq. (39) with a reference
+        (:func:`models.estimation.end_effector_velocity_estimate`):
+        ``kernel_velocity="desired"`` (default) takes it from the desired end-effector
+        velocity (paper §3.4, valid while tracking is reliable); ``"held"`` (sampled
+        estimator only) takes the kernel component of the anchor estimate, the velocity
+        the platform's free motion along ``ker A`` had when it was last resolved. The
+        continuous-time estimator always uses the desired one.
 
         Ports: ``measured_joint_state`` ``[q; q̇]`` [rad, rad/s] (4);
         ``desired_end_effector_state`` ``[x_d; ẋ_d]`` [m, m/s] (4);
@@ -46,17 +58,20 @@ def FiveBarStateEstimator_(T):
         controller; ``estimated_end_effector_state`` ``[x; ẋ]`` (4); ``assembly_mode`` (1),
         ±1. All outputs are direct-feedthrough.
 
-        ``period > 0``: discrete state ``[x_prev, ẋ_prev, t_prev, mode]`` (6) updated every
-        ``period`` and at initialization, where ``initial_assembly_mode`` picks the first
-        branch. Its default holds ``initial_end_effector_position`` at rest, so that other
-        blocks' initialization events (which read it before this block's own) see the
-        right branch. ``period = 0`` (continuous-time analysis): stateless, the prediction is
-        the desired end-effector position (valid while tracking is reliable).
+        ``period > 0``: discrete state ``[x_a, ẋ_a, t_a, mode]`` (6) updated every
+        ``period`` (unless ambiguous, see above) and at initialization, where
+        ``initial_assembly_mode`` picks the first branch. Its default holds
+        ``initial_end_effector_position`` at rest, so that other blocks' initialization
+        events (which read it before this block's own) see the right branch.
+        ``period = 0`` (continuous-time analysis): stateless, the prediction is the desired
+        end-effector position (valid while tracking is reliable).
         """
 
         def _construct(self, *, robot: FiveBar | None = None, period: float = 0.001,
                        initial_assembly_mode: int = 1, initial_end_effector_position=None,
-                       epsilon: float = 0.1, converter=None):
+                       epsilon: float = 0.1, kernel_velocity: str = "desired",
+                       ambiguity_distance: float = 0.002, max_anchor_age: float = 0.05,
+                       converter=None):
             LeafSystem_[T].__init__(self, converter)
             if initial_assembly_mode not in (1, -1):
                 raise ValueError(f"initial_assembly_mode must be +1 or -1, got "
@@ -70,6 +85,15 @@ def FiveBarStateEstimator_(T):
                 None if initial_end_effector_position is None
                 else tuple(float(v) for v in initial_end_effector_position))
             self.epsilon = check_threshold("epsilon", epsilon)
+            if kernel_velocity not in KERNEL_VELOCITY_SOURCES:
+                raise ValueError(f"kernel_velocity = {kernel_velocity!r} is not one of "
+                                 f"{KERNEL_VELOCITY_SOURCES}")
+            self.kernel_velocity = kernel_velocity
+            self.ambiguity_distance = float(ambiguity_distance)
+            self.max_anchor_age = float(max_anchor_age)
+            if not (self.ambiguity_distance >= 0.0 and self.max_anchor_age > 0.0):
+                raise ValueError(f"ambiguity_distance = {ambiguity_distance} m must be ≥ 0 and "
+                                 f"max_anchor_age = {max_anchor_age} s > 0")
             self.DeclareVectorInputPort("measured_joint_state", 4)
             self.DeclareVectorInputPort("desired_end_effector_state", 4)
             tickets = {self.all_input_ports_ticket()}
@@ -88,9 +112,9 @@ def FiveBarStateEstimator_(T):
                 prerequisites_of_calc={self.all_input_ports_ticket()})
             # One evaluation of the estimate per context change, shared by both outputs.
             self._estimate_cache = self.DeclareCacheEntry(
-                description="end-effector estimate [x, y, ẋ, ẏ, mode]",
+                description="end-effector estimate [x, y, ẋ, ẏ, mode, branch separation]",
                 value_producer=ValueProducer(
-                    allocate=lambda: AbstractValue.Make(np.zeros(5)),
+                    allocate=lambda: AbstractValue.Make(np.zeros(6)),
                     calc=lambda context, value: value.set_value(self._estimate(context))),
                 prerequisites_of_calc=tickets)
             self.DeclareVectorOutputPort(
@@ -101,31 +125,37 @@ def FiveBarStateEstimator_(T):
             self.DeclareVectorOutputPort(
                 "assembly_mode", 1,
                 lambda context, output: output.SetFromVector(
-                    self._estimate_cache.Eval(context)[4:]),
+                    self._estimate_cache.Eval(context)[4:5]),
                 prerequisites_of_calc={self._estimate_cache.ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, robot=other.robot, period=other.period,
                             initial_assembly_mode=other.initial_assembly_mode,
                             initial_end_effector_position=other.initial_end_effector_position,
-                            epsilon=other.epsilon, converter=converter)
+                            epsilon=other.epsilon, kernel_velocity=other.kernel_velocity,
+                            ambiguity_distance=other.ambiguity_distance,
+                            max_anchor_age=other.max_anchor_age, converter=converter)
 
         def _estimate(self, context, prediction=None):
             """``[x, y, ẋ, ẏ, mode]`` from the inputs and the remembered estimate."""
             measured = self.GetInputPort("measured_joint_state").Eval(context).tolist()
             desired = self.GetInputPort("desired_end_effector_state").Eval(context).tolist()
-            if prediction is None:
-                if self.period > 0.0:
-                    memory = context.get_discrete_state(self._memory).CopyToVector().tolist()
+            kernel_reference = desired[2:]
+            if self.period > 0.0:
+                memory = context.get_discrete_state(self._memory).CopyToVector().tolist()
+                if self.kernel_velocity == "held":
+                    kernel_reference = memory[2:4]
+                if prediction is None:
                     elapsed = context.get_time() - memory[4]
                     prediction = (memory[0] + elapsed * memory[2], memory[1] + elapsed * memory[3])
-                else:
-                    prediction = desired[:2]
+            elif prediction is None:
+                prediction = desired[:2]
             q, q_dot = measured[:2], measured[2:]
-            x, mode, _ = select_branch(self.robot, q, prediction)
-            x_dot, _ = end_effector_velocity_estimate(self.robot, x, q, q_dot, desired[2:],
+            x, mode, _, separation = select_branch(self.robot, q, prediction)
+            x_dot, _ = end_effector_velocity_estimate(self.robot, x, q, q_dot, kernel_reference,
                                                       self.epsilon)
-            return np.array([x[0], x[1], x_dot[0], x_dot[1], float(mode) + 0.0 * x[0]])
+            return np.array([x[0], x[1], x_dot[0], x_dot[1], float(mode) + 0.0 * x[0],
+                             separation + 0.0 * x[0]])
 
         def _initialize(self, context, discrete_state):
             measured = self.GetInputPort("measured_joint_state").Eval(context)
@@ -133,7 +163,14 @@ def FiveBarStateEstimator_(T):
             self._store(context, discrete_state, self._estimate(context, prediction=x))
 
         def _remember(self, context, discrete_state):
-            self._store(context, discrete_state, self._estimate_cache.Eval(context))
+            """Re-anchor the prediction on the current estimate unless the branch choice is
+            ambiguous (solutions closer than ``ambiguity_distance``), for at most
+            ``max_anchor_age`` seconds."""
+            estimate = self._estimate_cache.Eval(context)
+            memory = context.get_discrete_state(self._memory).CopyToVector()
+            age = value_of(context.get_time() - memory[4])
+            if value_of(estimate[5]) >= self.ambiguity_distance or age >= self.max_anchor_age:
+                self._store(context, discrete_state, estimate)
 
         def _store(self, context, discrete_state, estimate):
             discrete_state.set_value(np.array([*estimate[:4], context.get_time(), estimate[4]]))

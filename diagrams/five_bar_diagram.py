@@ -91,7 +91,11 @@ def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=No
     estimator = add(FiveBarStateEstimator(robot=robot, period=period,
                                           initial_assembly_mode=trajectory.initial_assembly_mode,
                                           initial_end_effector_position=start,
-                                          epsilon=controller_config.epsilon), "state_estimator")
+                                          epsilon=controller_config.epsilon,
+                                          kernel_velocity=scenario.estimator.kernel_velocity,
+                                          ambiguity_distance=scenario.estimator.ambiguity_distance,
+                                          max_anchor_age=scenario.estimator.max_anchor_age),
+                    "state_estimator")
     controller = add(SingularityRobustComputedTorqueController(
         law=scenario.control_law(robot), period=period,
         torque_limit=controller_config.torque_limit), "controller")

@@ -3,18 +3,27 @@ by assembly mode, and the velocity with its unobservable kernel component (DESIG
 
 Branch selection: the two forward-geometry solutions merge on the Type 2 locus. Choosing
 the solution nearest the *previous estimate* fails there (the old branch stays closest
-and the estimate mirrors back); the estimator chooses the solution nearest the
-*prediction* ``x_prev + Δt ẋ_prev``, whose side of the locus tells whether the robot has
-crossed.
+and the estimate mirrors back); the estimator chooses the solution nearest a
+*prediction* ``x_a + (t − t_a) ẋ_a``, whose side of the locus tells whether the robot has
+crossed. The anchor ``(x_a, ẋ_a, t_a)`` is the last estimate whose two solutions were at
+least an ambiguity distance apart: with quantized encoders the solutions near the locus
+never quite merge (they stay about ``sqrt(2 l2 δ)`` apart for an elbow error ``δ``), and
+a prediction re-anchored on the chosen branch at every sample would advance by less than
+that gap per sample and snap back to the old branch.
 
 Velocity: ``A ẋ = −B q̇`` determines ``ẋ`` except, near the locus, its component along the
 kernel direction ``v2`` of ``A`` (``v2ᵀẋ = u2ᵀ(−B q̇)/e2`` divides by the vanishing singular
-value ``e2``). That component is taken from the desired end-effector velocity (paper §3.4:
-valid while tracking is reliable) and blended with ``σ(1/κ, ε)`` of eq. (39):
-``v2ᵀẋ = σ · u2ᵀ(−Bq̇)/e2 + (1 − σ) · v2ᵀẋ_d``. Scalar-generic (float, AutoDiffXd).
+value ``e2``). That component is taken from a reference velocity ``ẋ_r`` and blended with
+``σ(1/κ, ε)`` of eq. (39): ``v2ᵀẋ = σ · u2ᵀ(−Bq̇)/e2 + (1 − σ) · v2ᵀẋ_r``. The reference is
+the previous estimate (the free motion along ``ker A`` keeps its velocity) or the desired
+velocity (paper §3.4: valid while tracking is reliable); see
+:class:`blocks.state_estimator.FiveBarStateEstimator`. Scalar-generic (float, AutoDiffXd).
 """
 
 from __future__ import annotations
+
+import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,21 +32,46 @@ from models.parallel_robot import proximity_blend
 from models.scalar import sqrt, symmetric_2x2_eigen, unpack2, value_of
 
 
-def select_branch(robot: FiveBar, q, prediction) -> tuple[np.ndarray, int, bool]:
-    """The forward-geometry solution nearest ``prediction``: ``(x, assembly_mode, clamped)``."""
-    xp0, xp1, xm0, xm1, clamped = robot.forward_geometry_scalars(*unpack2(q))
+class BranchChoice(NamedTuple):
+    """The forward-geometry solution chosen by :func:`select_branch`.
+
+    ``position`` [m] (2,); ``assembly_mode`` ±1; ``clamped``: the distal circles missed
+    each other (both branches are the tangent point); ``separation`` [m]: the distance
+    between the two solutions, ``2h``, which vanishes on the Type 2 locus. Below the
+    resolution the encoders give it near the locus (square-root sensitivity: an elbow
+    error ``δ`` moves the solutions by about ``sqrt(2 l2 δ)``) the choice is ambiguous.
+    """
+
+    position: np.ndarray
+    assembly_mode: int
+    clamped: bool
+    separation: float
+
+
+def select_branch(robot: FiveBar, q, prediction) -> BranchChoice:
+    """The forward-geometry solution nearest ``prediction``."""
+    q0, q1 = unpack2(q)
+    xp0, xp1, xm0, xm1, clamped = robot.forward_geometry_scalars(q0, q1)
     p0, p1 = value_of(prediction[0]), value_of(prediction[1])
+    if clamped:
+        # Both branches are the same point: the side of the elbows' line the prediction is
+        # on decides (sign of det A at the prediction), not a tie-break towards +1.
+        (e1x, e1y), (e2x, e2y) = (
+            [value_of(v) for v in row] for row in robot.elbows((q0, q1)))
+        side = (e2x - e1x) * (p1 - e1y) - (e2y - e1y) * (p0 - e1x)
+        return BranchChoice(np.array([xp0, xp1]), 1 if side >= 0.0 else -1, True, 0.0)
+    separation = math.hypot(value_of(xp0) - value_of(xm0), value_of(xp1) - value_of(xm1))
     d_plus = (value_of(xp0) - p0) ** 2 + (value_of(xp1) - p1) ** 2
     d_minus = (value_of(xm0) - p0) ** 2 + (value_of(xm1) - p1) ** 2
     if d_plus <= d_minus:
-        return np.array([xp0, xp1]), 1, clamped
-    return np.array([xm0, xm1]), -1, clamped
+        return BranchChoice(np.array([xp0, xp1]), 1, False, separation)
+    return BranchChoice(np.array([xm0, xm1]), -1, False, separation)
 
 
-def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_desired,
+def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_reference,
                                    epsilon: float) -> tuple[np.ndarray, float]:
     """``(ẋ, σ)``: the end-effector velocity from ``q̇``, its kernel component blended with
-    the desired velocity's by ``σ(1/κ(A), ε)``. ``σ = 1`` is ``−A⁻¹Bq̇`` exactly."""
+    the reference velocity's by ``σ(1/κ(A), ε)``. ``σ = 1`` is ``−A⁻¹Bq̇`` exactly."""
     r1x, r1y, r2x, r2y, b11, b22, _, _ = robot.loop_closure_terms(x, q)
     g1, g2 = -b11 * q_dot[0], -b22 * q_dot[1]  # A ẋ = g
     lam_max, _, (c, s) = symmetric_2x2_eigen(r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y,
@@ -50,7 +84,7 @@ def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_desired,
     # Aᵀ g in the right singular basis: v_iᵀ Aᵀ g = e_i u_iᵀ g.
     h1, h2 = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2
     along_v1 = (c * h1 + s * h2) / e1_sq
-    along_v2 = -s * x_dot_desired[0] + c * x_dot_desired[1]
+    along_v2 = -s * x_dot_reference[0] + c * x_dot_reference[1]
     if value_of(sigma) > 0.0:
         observed = (-s * h1 + c * h2) / (e2 * e2)
         along_v2 = sigma * observed + (1.0 - sigma) * along_v2

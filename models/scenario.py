@@ -24,6 +24,7 @@ from models.trajectory import Crossing, CrossingTrajectory, Leg, paper_legs
 SCENARIO_DIRECTORY = Path(__file__).resolve().parent / "scenarios"
 PAPER_SCENARIO = SCENARIO_DIRECTORY / "paper.yaml"
 PLANT_KINDS = ("analytic", "multibody")
+KERNEL_VELOCITY_SOURCES = ("held", "desired")
 INTEGRATORS = ("runge_kutta3", "runge_kutta5", "radau3", "implicit_euler")
 
 
@@ -152,6 +153,18 @@ class SensorConfig:
 
 
 @dataclass
+class EstimatorConfig:
+    """The forward-geometry estimator (:class:`blocks.state_estimator.FiveBarStateEstimator`):
+    ``kernel_velocity`` desired | held: where the velocity component along ``ker A`` comes
+    from near the locus; ``ambiguity_distance`` [m]: branch solutions closer than this do
+    not re-anchor the prediction (at most ``max_anchor_age`` [s])."""
+
+    kernel_velocity: str = "desired"
+    ambiguity_distance: float = 0.002
+    max_anchor_age: float = 0.05
+
+
+@dataclass
 class SimulationConfig:
     """``duration`` [s]; ``plant``: analytic (end-effector coordinates) or multibody;
     integrator and its target accuracy; divergence guards stop the run (log kept)."""
@@ -177,6 +190,7 @@ class Scenario:
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     # ------------------------------------------------------------- derived objects
@@ -253,6 +267,14 @@ class Scenario:
         if c.period == 0.0 and (s.delay_samples > 0 or s.encoder_counts_per_revolution > 0):
             raise ScenarioError("sensors: quantization and delay need a sampled controller "
                                 "(controller.period > 0)")
+        e = self.estimator
+        if e.kernel_velocity not in KERNEL_VELOCITY_SOURCES:
+            raise ScenarioError(f"estimator.kernel_velocity = {e.kernel_velocity!r} is not one "
+                                f"of {KERNEL_VELOCITY_SOURCES}")
+        if not (math.isfinite(e.ambiguity_distance) and e.ambiguity_distance >= 0.0):
+            raise ScenarioError(f"estimator.ambiguity_distance = {e.ambiguity_distance} must be "
+                                "≥ 0 m")
+        _positive("estimator.max_anchor_age", e.max_anchor_age, "s")
         _positive("simulation.duration", sim.duration, "s")
         _positive("simulation.accuracy", sim.accuracy, "")
         _positive("simulation.max_step", sim.max_step, "s")

@@ -78,14 +78,14 @@ def test_encoder_quantizes_delays_and_differentiates(counts, delay):
         np.testing.assert_allclose(measured[later, 2:], np.tile(rate, (later.sum(), 1)))
 
 
-def _estimator_along_plan(period=0.001, duration=1.4):
+def _estimator_along_plan(period=0.001, duration=1.4, kernel_velocity="held"):
     """The estimator fed with the planned joint state (a robot tracking perfectly)."""
     builder = DiagramBuilder()
     source = builder.AddSystem(FiveBarTrajectorySource(trajectory=TRAJECTORY))
     source.set_name("trajectory_source")
     estimator = builder.AddSystem(FiveBarStateEstimator(
         robot=ROBOT, period=period, initial_assembly_mode=TRAJECTORY.initial_assembly_mode,
-        initial_end_effector_position=TRAJECTORY.position(0.0)))
+        initial_end_effector_position=TRAJECTORY.position(0.0), kernel_velocity=kernel_velocity))
     estimator.set_name("state_estimator")
     builder.Connect(source.GetOutputPort("desired_state"),
                     estimator.GetInputPort("measured_joint_state"))
@@ -108,12 +108,22 @@ def _estimator_along_plan(period=0.001, duration=1.4):
 
 
 @pytest.mark.slow
-def test_estimator_follows_the_robot_through_both_crossings():
-    logs = _estimator_along_plan()
+@pytest.mark.parametrize("kernel_velocity", ["held", "desired"])
+def test_estimator_follows_the_robot_through_both_crossings(kernel_velocity):
+    logs = _estimator_along_plan(kernel_velocity=kernel_velocity)
     t = logs["t"]
     far = np.array([min(abs(tc - s) for tc in TRAJECTORY.crossing_times) > 0.01 for s in t])
     np.testing.assert_allclose(logs["estimate"][far, :2], logs["desired"][far, :2], atol=1e-9)
-    np.testing.assert_allclose(logs["estimate"][far, 2:], logs["desired"][far, 2:], atol=1e-7)
+    observable = np.array([ROBOT.type2_measures(x, ROBOT.inverse_geometry(x)).inverse_condition
+                           > 0.2 for x in logs["desired"][:, :2]])
+    # Where σ = 1 the velocity is −A⁻¹Bq̇ exactly; in the band the kernel component comes
+    # from the desired velocity (exact here) or is held from the last observable sample
+    # (off by at most the acceleration times the time spent in the band).
+    np.testing.assert_allclose(logs["estimate"][observable, 2:], logs["desired"][observable, 2:],
+                               atol=1e-7)
+    tolerance = 1e-7 if kernel_velocity == "desired" else 0.05 * 0.03
+    np.testing.assert_allclose(logs["estimate"][far, 2:], logs["desired"][far, 2:],
+                               atol=tolerance)
     np.testing.assert_array_equal(logs["mode"][far, 0], logs["planned_mode"][far, 0])
     # Near the locus the estimate stays close (FGM conditioning), never NaN.
     assert np.all(np.isfinite(logs["estimate"]))
@@ -128,7 +138,7 @@ def test_nearest_previous_estimate_would_mirror_at_the_crossing():
     naive_modes = []
     for t in times:
         q = TRAJECTORY.joint(t)[0]
-        x_prev, mode, _ = select_branch(ROBOT, q, x_prev)
+        x_prev, mode, _, _ = select_branch(ROBOT, q, x_prev)
         naive_modes.append(mode)
     assert naive_modes[0] == naive_modes[-1] == TRAJECTORY.initial_assembly_mode
     assert TRAJECTORY.assembly_mode(times[-1]) == -TRAJECTORY.initial_assembly_mode

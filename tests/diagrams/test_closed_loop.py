@@ -149,3 +149,31 @@ def test_multibody_plant_scenario_crosses_twice_from_the_cli(tmp_path):
     np.testing.assert_allclose(metrics["crossing_times"], [0.35, 1.15], atol=0.01)
     assert metrics["peak_torque_Nm"] < 3.0
     assert (out / "replay.html").stat().st_size > 100_000
+
+
+# A draw of the paper's robustness campaign (seed 2017, sample 24) whose quantized FGM
+# solutions never merge at the second crossing: re-anchoring the prediction on the chosen
+# branch at every sample (ambiguity_distance 0) keeps the old assembly mode for a leg.
+QUANTIZED_CROSSING = """
+controller: {model_scale: {inertia: [0.9119026284863019, 0.96375255019609],
+                           mass: 1.0451738109997069, friction: 0.9062914789303784}}
+sensors: {encoder_counts_per_revolution: 131072, delay_samples: 0}
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("estimator, mirrored", [
+    ("{}", False),
+    ("{kernel_velocity: held}", False),
+    ("{ambiguity_distance: 0.0}", True),
+])
+def test_estimator_follows_a_quantized_crossing_only_with_an_anchored_prediction(estimator,
+                                                                                 mirrored):
+    metrics = simulate(load_scenario(data=QUANTIZED_CROSSING + f"estimator: {estimator}\n")
+                       ).metrics
+    assert metrics["crossings"] == 2
+    if mirrored:
+        assert metrics["assembly_mode_estimate_errors"] > 100  # a whole leg mirrored
+    else:
+        assert metrics["assembly_mode_estimate_errors"] == 0
+        assert metrics["max_joint_error_rad"] < 0.02
