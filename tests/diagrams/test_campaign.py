@@ -273,7 +273,11 @@ def test_twenty_run_campaign_gives_the_same_csv_for_one_and_two_workers(tmp_path
         assert group["runs"] == len(members) == 5
         assert group["successes"] == sum(row["success"] for row in members)
         completed = [row["max_joint_error_rad"] for row in members if not row["failure"]]
-        assert group["max_joint_error_rad_completed"]["max"] == pytest.approx(max(completed))
+        reported = group["max_joint_error_rad_completed"]["max"]
+        if completed:
+            assert reported == pytest.approx(max(completed))
+        else:  # every run of the group stopped early: no completed-run statistic
+            assert reported is None or math.isnan(reported)
         assert sum(r["runs"] for r in group["reasons"]) <= group["runs"] - group["successes"]
 
 
