@@ -12,7 +12,7 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.i
 
 def test_the_analysis_notebooks_exist():
     names = {path.stem for path in NOTEBOOKS}
-    assert {"01_paper_experiment", "02_linearization", "03_robustness"} <= names
+    assert {"01_paper_experiment", "02_linearization", "03_robustness", "04_lpjts"} <= names
 
 
 @pytest.mark.slow
