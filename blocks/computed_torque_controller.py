@@ -57,29 +57,32 @@ def require_finite_torque(system, context, demand, inputs: str):
 
 def declare_law_outputs(system, vector_type, outputs, compute, period: float):
     """Declare the vector ``outputs`` (``(name, size)`` pairs, laid out one after the other
-    in the vector ``compute(context)`` returns) on ``system``. ``period > 0``: a discrete
-    state holds the vector (zero-order hold), updated every ``period`` and at
-    initialization; outputs depend on it only. ``period = 0``: outputs computed from the
-    inputs (direct feedthrough)."""
+    in the vector ``compute(context)`` returns) on ``system``. ``period > 0``: one discrete
+    state group per output holds it (zero-order hold), updated every ``period`` and at
+    initialization; each output is that group (a state output port, evaluated without
+    calling Python). ``period = 0``: outputs computed from the inputs (direct
+    feedthrough)."""
     if period > 0.0:
-        held = system.DeclareDiscreteState(vector_type(np.zeros(sum(n for _, n in outputs))))
+        groups = [system.DeclareDiscreteState(vector_type(np.zeros(size)))
+                  for _, size in outputs]
+        bounds = np.cumsum([0] + [size for _, size in outputs])
 
         def update(context, discrete_state):
-            discrete_state.set_value(compute(context))
+            values = compute(context)
+            for index, group in enumerate(groups):
+                discrete_state.set_value(group, values[bounds[index]:bounds[index + 1]])
 
         system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
         system.DeclareInitializationDiscreteUpdateEvent(update)
-        tickets = {system.xd_ticket()}
-
-        def source(context):
-            return context.get_discrete_state(held).CopyToVector()
-    else:
-        tickets, source = {system.all_input_ports_ticket()}, compute
+        for (name, _), group in zip(outputs, groups, strict=True):
+            system.DeclareStateOutputPort(name, group)
+        return
     start = 0
     for name, size in outputs:
         system.DeclareVectorOutputPort(
             name, size, lambda context, output, a=start, b=start + size:
-            output.SetFromVector(source(context)[a:b]), prerequisites_of_calc=tickets)
+            output.SetFromVector(compute(context)[a:b]),
+            prerequisites_of_calc={system.all_input_ports_ticket()})
         start += size
 
 

@@ -60,14 +60,13 @@ def FiveBarPlant_(T):
             self._robot_for = {}
             self._parameter_index = self.DeclareNumericParameter(
                 BasicVector_[T](self.robot.dynamic_parameter_vector()))
-            self.DeclareContinuousState(
+            state_index = self.DeclareContinuousState(
                 BasicVector_[T](np.array([*self.initial_end_effector_position, 0.0, 0.0])),
                 2, 2, 0)
             self.DeclareVectorInputPort("actuation", 2)
             self.DeclareVectorOutputPort("joint_state", 4, self._calc_joint_state,
                                          prerequisites_of_calc={self.xc_ticket()})
-            self.DeclareVectorOutputPort("end_effector_state", 4, self._calc_end_effector_state,
-                                         prerequisites_of_calc={self.xc_ticket()})
+            self.DeclareStateOutputPort("end_effector_state", state_index)
             self.DeclareVectorOutputPort("assembly_mode", 1, self._calc_assembly_mode,
                                          prerequisites_of_calc={self.xc_ticket()})
 
@@ -107,9 +106,6 @@ def FiveBarPlant_(T):
             s = context.get_continuous_state_vector().CopyToVector().tolist()
             q, q_dot, _ = self.robot.joint_motion(s[:2], s[2:])
             output.SetFromVector(np.array(q + q_dot))
-
-        def _calc_end_effector_state(self, context, output):
-            output.SetFromVector(context.get_continuous_state_vector().CopyToVector())
 
         def _calc_assembly_mode(self, context, output):
             s = context.get_continuous_state_vector().CopyToVector().tolist()
