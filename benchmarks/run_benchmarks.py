@@ -6,7 +6,11 @@ not of the machine's other load) one evaluation of
 - the robust computed-torque law, through :meth:`ControlLaw.torque` (eq. 55 + the law) and
   :func:`five_bar_torque` directly, on floats (target ≤ 10 µs a tick);
 - the classical law, for comparison;
-- the plant's :meth:`FiveBar.forward_dynamics` (one derivative evaluation).
+- the plant's :meth:`FiveBar.forward_dynamics` (one derivative evaluation);
+
+then the whole default scenario through ``diagrams.simulation.simulate``
+(:mod:`bench_simulation`: wall time, real-time factor, and the accuracy check against a
+10× tighter integrator).
 
 Inputs are NumPy arrays of float64, as a Drake block receives them from its ports, taken on
 the paper's trajectory (Table 2) both away from the Type 2 locus (σ = 1) and at its crossing
@@ -79,9 +83,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--number", type=int, default=2000, help="calls per repeat")
     parser.add_argument("--repeat", type=int, default=7, help="repeats (best is kept)")
+    parser.add_argument("--simulation-repeats", type=int, default=5,
+                        help="runs of the default scenario (best is kept); 0 skips it")
     args = parser.parse_args(argv)
     print_table("models (per call, floats)", bench_models(number=args.number,
                                                            repeat=args.repeat))
+    if args.simulation_repeats > 0:
+        from bench_simulation import bench_simulation, print_simulation
+
+        print_simulation(bench_simulation(args.simulation_repeats))
     return 0
 
 
