@@ -63,7 +63,8 @@ def FiveBarPlant_(T):
             state_index = self.DeclareContinuousState(
                 BasicVector_[T](np.array([*self.initial_end_effector_position, 0.0, 0.0])),
                 2, 2, 0)
-            self.DeclareVectorInputPort("actuation", 2)
+            self._actuation = self.DeclareVectorInputPort("actuation", 2)
+            self._is_float = T is float
             self.DeclareVectorOutputPort("joint_state", 4, self._calc_joint_state,
                                          prerequisites_of_calc={self.xc_ticket()})
             self.DeclareStateOutputPort("end_effector_state", state_index)
@@ -78,13 +79,16 @@ def FiveBarPlant_(T):
         # ------------------------------------------------------------- helpers
         def robot_in(self, context) -> FiveBar:
             """The robot with the context's dynamic parameters (cached by value)."""
-            values = context.get_numeric_parameter(self._parameter_index).CopyToVector()
-            values = tuple(values.tolist()) if values.dtype != object else tuple(
-                value_of(v) for v in values)
-            robot = self._robot_for.get(values)
+            parameters = context.get_numeric_parameter(self._parameter_index)
+            if self._is_float:
+                key = parameters.get_value().tobytes()  # a view: no copy on floats
+            else:
+                key = tuple(value_of(v) for v in parameters.CopyToVector())
+            robot = self._robot_for.get(key)
             if robot is None:
+                values = (np.frombuffer(key).tolist() if self._is_float else key)
                 robot = self.robot.with_dynamic_parameters(values)
-                self._robot_for = {values: robot}
+                self._robot_for = {key: robot}
             return robot
 
         def SetEndEffectorState(self, context, position, velocity=(0.0, 0.0)):
@@ -95,12 +99,11 @@ def FiveBarPlant_(T):
         # ------------------------------------------------------------- dynamics
         def DoCalcTimeDerivatives(self, context, derivatives):
             s = context.get_continuous_state_vector().CopyToVector().tolist()
-            tau = self.get_input_port(0).Eval(context).tolist()
-            robot = self.robot_in(context)
-            x, x_dot = s[:2], s[2:]
-            x_ddot = robot.forward_dynamics(x, x_dot, tau, type1_margin=self.type1_margin)
+            tau = self._actuation.Eval(context).tolist()
+            x_ddot = self.robot_in(context).forward_dynamics(s[:2], s[2:], tau,
+                                                             type1_margin=self.type1_margin)
             derivatives.get_mutable_vector().SetFromVector(
-                np.array([x_dot[0], x_dot[1], x_ddot[0], x_ddot[1]]))
+                np.array([s[2], s[3], x_ddot[0], x_ddot[1]]))
 
         def _calc_joint_state(self, context, output):
             s = context.get_continuous_state_vector().CopyToVector().tolist()
