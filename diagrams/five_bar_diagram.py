@@ -114,17 +114,26 @@ def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=No
             controller.GetInputPort("desired_acceleration"))
     connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
 
-    log_period = log_period or (period if period > 0.0 else 1e-3)
-    loggers = {}
-    for signal, (system_name, port_name) in (LOGGED_SIGNALS.items() if log_signals else ()):
-        logger = LogVectorOutput(subsystems[system_name].GetOutputPort(port_name), builder,
-                                 log_period)
-        logger.set_name(f"log_{signal}")
-        loggers[signal] = logger
+    loggers = add_loggers(builder, subsystems, LOGGED_SIGNALS if log_signals else {},
+                          log_period or (period if period > 0.0 else 1e-3))
     diagram = builder.Build()
     diagram.set_name(f"five_bar_closed_loop[{scenario.name}]")
     return FiveBarClosedLoop(diagram=diagram, scenario=scenario, trajectory=trajectory,
                              subsystems=subsystems, loggers=loggers)
+
+
+def add_loggers(builder, subsystems: dict, signals: dict, period: float) -> dict:
+    """A ``VectorLogSink`` named ``log_<signal>`` for each ``signal: (subsystem, port)`` of
+    ``signals`` whose subsystem is in ``subsystems``, sampled every ``period`` [s]."""
+    loggers = {}
+    for signal, (system_name, port_name) in signals.items():
+        if system_name not in subsystems:
+            continue
+        logger = LogVectorOutput(subsystems[system_name].GetOutputPort(port_name), builder,
+                                 period)
+        logger.set_name(f"log_{signal}")
+        loggers[signal] = logger
+    return loggers
 
 
 def _make_plant(scenario: Scenario, robot, start):

@@ -36,11 +36,11 @@ LOG_COLUMNS = (
 )
 
 
-def log_columns(log: dict) -> tuple[list[str], np.ndarray]:
+def log_columns(log: dict, layout=LOG_COLUMNS) -> tuple[list[str], np.ndarray]:
     """Column headers ``name [unit]`` and the samples as an (n, columns) array, for the
-    columns whose signal is in ``log``."""
+    columns of ``layout`` (default :data:`LOG_COLUMNS`) whose signal is in ``log``."""
     headers, columns = [], []
-    for name, unit, signal, index in LOG_COLUMNS:
+    for name, unit, signal, index in layout:
         if signal not in log:
             continue
         headers.append(f"{name} [{unit}]")
@@ -48,9 +48,11 @@ def log_columns(log: dict) -> tuple[list[str], np.ndarray]:
     return headers, np.column_stack(columns) if columns else np.zeros((0, 0))
 
 
-def write_outputs(result, out_dir: Path, *, figures: bool = True) -> dict:
-    """Write ``metrics.json``, ``log.npz``, ``log.csv`` and the figures into ``out_dir``;
-    returns ``{kind: path}``."""
+def write_outputs(result, out_dir: Path, *, figures: bool = True, layout=LOG_COLUMNS,
+                  figure_writer=None) -> dict:
+    """Write ``metrics.json``, ``log.npz``, ``log.csv`` (columns of ``layout``) and the
+    figures (``figure_writer(result, out_dir) -> paths``, default the five-bar's
+    :func:`diagrams.figures.write_figures`) into ``out_dir``; returns ``{kind: path}``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = {"metrics": out_dir / "metrics.json", "log_npz": out_dir / "log.npz",
@@ -59,13 +61,13 @@ def write_outputs(result, out_dir: Path, *, figures: bool = True) -> dict:
                **result.metrics}
     paths["metrics"].write_text(json.dumps(jsonable(metrics), indent=2) + "\n")
     np.savez_compressed(paths["log_npz"], **result.log)
-    headers, table = log_columns(result.log)
+    headers, table = log_columns(result.log, layout)
     np.savetxt(paths["log_csv"], table, delimiter=",", header=",".join(headers), comments="",
                fmt="%.10g")
     if figures:
-        from diagrams.figures import write_figures
-
-        for path in write_figures(result, out_dir):
+        if figure_writer is None:
+            from diagrams.figures import write_figures as figure_writer
+        for path in figure_writer(result, out_dir):
             paths[path.stem] = path
     return paths
 

@@ -184,17 +184,17 @@ def compute_metrics(closed_loop: FiveBarClosedLoop, log: dict, *, failure, wall_
         "planned_crossings": len(planned),
         "crossing_times": crossing_times,
         "planned_crossing_times": planned,
-        "max_joint_error_rad": _max(np.abs(joint_error)),
+        "max_joint_error_rad": max_or_nan(np.abs(joint_error)),
         "rms_joint_error_rad": float(np.sqrt(np.mean(joint_error**2))) if len(t) else math.nan,
-        "max_cartesian_error_m": _max(cartesian_error),
-        "peak_torque_Nm": _max(np.abs(tau)),
-        "peak_demanded_torque_Nm": _max(np.abs(log["demanded_actuation"])),
-        "max_torque_jump_Nm": _max(jumps),
+        "max_cartesian_error_m": max_or_nan(cartesian_error),
+        "peak_torque_Nm": max_or_nan(np.abs(tau)),
+        "peak_demanded_torque_Nm": max_or_nan(np.abs(log["demanded_actuation"])),
+        "max_torque_jump_Nm": max_or_nan(jumps),
         "final_position_error_m": (float(np.linalg.norm(x[-1] - final_target)) if len(t)
                                    else math.nan),
         "leg_end_errors_m": leg_end_errors,
         "assembly_mode_estimate_errors": int(np.sum((estimated_mode != true_mode) & clear)),
-        "min_inverse_condition": _min(inverse_condition[np.isfinite(inverse_condition)]),
+        "min_inverse_condition": min_or_nan(inverse_condition[np.isfinite(inverse_condition)]),
         "failure": failure,
         "wall_time_s": float(wall_time),
         "simulated_time_s": float(simulated_time),
@@ -210,11 +210,13 @@ def _window(trajectory, index: int) -> float:
     return 0.0
 
 
-def _max(values) -> float:
+def max_or_nan(values) -> float:
+    """``max`` of an array, NaN when it is empty (a run stopped before its first sample)."""
     values = np.asarray(values)
     return float(values.max()) if values.size else math.nan
 
 
-def _min(values) -> float:
+def min_or_nan(values) -> float:
+    """``min`` of an array, NaN when it is empty."""
     values = np.asarray(values)
     return float(values.min()) if values.size else math.nan

@@ -3,14 +3,13 @@
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, MatrixGain
+from pydrake.systems.primitives import MatrixGain
 
 from blocks.joint_encoder import JointEncoder
 from blocks.slot_state_estimator import SlotStateEstimator
@@ -18,10 +17,13 @@ from blocks.slotted_computed_torque_controller import SlottedComputedTorqueContr
 from blocks.slotted_five_bar_plant import SlottedFiveBarPlant
 from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
 from blocks.state_estimator import FiveBarStateEstimator
-from diagrams.outputs import LOG_COLUMNS, jsonable
+from diagrams.five_bar_diagram import add_loggers
+from diagrams.outputs import LOG_COLUMNS, log_columns, write_outputs
 from diagrams.simulation import (
     LEG_END_TOLERANCE_M,
     SimulationResult,
+    max_or_nan,
+    min_or_nan,
     run_closed_loop,
     sign_changes,
 )
@@ -162,15 +164,8 @@ def build_slotted_five_bar_diagram(scenario: SlottedScenario, *, trajectory=None
             controller.GetInputPort("desired_acceleration"))
     connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
 
-    log_period = log_period or (period if period > 0.0 else 1e-3)
-    loggers = {}
-    for signal, (system_name, port_name) in (LOGGED_SIGNALS.items() if log_signals else ()):
-        if system_name not in subsystems:
-            continue
-        logger = LogVectorOutput(subsystems[system_name].GetOutputPort(port_name), builder,
-                                 log_period)
-        logger.set_name(f"log_{signal}")
-        loggers[signal] = logger
+    loggers = add_loggers(builder, subsystems, LOGGED_SIGNALS if log_signals else {},
+                          log_period or (period if period > 0.0 else 1e-3))
     diagram = builder.Build()
     diagram.set_name(f"slotted_five_bar_closed_loop[{scenario.name}]")
     return SlottedClosedLoop(diagram=diagram, scenario=scenario, trajectory=trajectory,
@@ -262,11 +257,11 @@ def compute_slotted_metrics(closed_loop: SlottedClosedLoop, log: dict, *, failur
     planned_times = t[t <= arch_end] if n else np.zeros(0)
     violating = trajectory.report.violates_criterion
     exact = planned_inverse_dynamics(trajectory, planned_times) if not violating else None
-    exact_peak = _max(np.abs(exact[np.isfinite(exact)])) if exact is not None else math.nan
+    exact_peak = max_or_nan(np.abs(exact[np.isfinite(exact)])) if exact is not None else math.nan
     planned_robust = planned_inverse_dynamics(
         trajectory, planned_times, kind=config.kind, projection=config.projection,
         epsilon_p=config.epsilon_p, epsilon_s=config.epsilon_s)
-    peak = _max(np.abs(tau))
+    peak = max_or_nan(np.abs(tau))
     crossings_as_planned = (len(crossing_times) == 1
                             and abs(crossing_times[0] - planned[0]) <= spec.half_window)
     success = failure is None and crossings_as_planned and end_error <= LEG_END_TOLERANCE_M
@@ -281,26 +276,26 @@ def compute_slotted_metrics(closed_loop: SlottedClosedLoop, log: dict, *, failur
         "planned_crossings": 1,
         "crossing_times": crossing_times,
         "planned_crossing_times": planned,
-        "max_joint_error_rad": _max(np.abs(joint_error)),
+        "max_joint_error_rad": max_or_nan(np.abs(joint_error)),
         "rms_joint_error_rad": float(np.sqrt(np.mean(joint_error**2))) if n else math.nan,
-        "max_cartesian_error_m": _max(cartesian_error),
-        "max_theta_error_rad": _max(theta_error),
-        "max_rho_error_m": _max(rho_error),
-        "crossing_window_max_cartesian_error_m": _max(cartesian_error[window]),
+        "max_cartesian_error_m": max_or_nan(cartesian_error),
+        "max_theta_error_rad": max_or_nan(theta_error),
+        "max_rho_error_m": max_or_nan(rho_error),
+        "crossing_window_max_cartesian_error_m": max_or_nan(cartesian_error[window]),
         "peak_torque_Nm": peak,
-        "peak_demanded_torque_Nm": _max(np.abs(demand)),
+        "peak_demanded_torque_Nm": max_or_nan(np.abs(demand)),
         "inverse_dynamics_peak_torque_Nm": exact_peak,
         "peak_torque_ratio": peak / exact_peak if exact_peak > 0 else math.nan,
-        "planned_robust_peak_torque_Nm": _max(np.abs(planned_robust[np.isfinite(
+        "planned_robust_peak_torque_Nm": max_or_nan(np.abs(planned_robust[np.isfinite(
             planned_robust)])),
-        "max_torque_jump_Nm": _max(jumps),
+        "max_torque_jump_Nm": max_or_nan(jumps),
         "end_error_m": end_error,
         "final_position_error_m": (float(np.linalg.norm(x[-1] - final_target)) if n
                                    else math.nan),
         "leg_end_errors_m": [end_error],
         "assembly_mode_estimate_errors": int(np.sum(log["estimated_assembly_mode"][:, 0]
                                                     != log["assembly_mode"][:, 0])),
-        "min_inverse_condition": _min(inverse_condition[np.isfinite(inverse_condition)]),
+        "min_inverse_condition": min_or_nan(inverse_condition[np.isfinite(inverse_condition)]),
         "failure": failure,
         "wall_time_s": float(wall_time),
         "simulated_time_s": float(simulated_time),
@@ -310,15 +305,8 @@ def compute_slotted_metrics(closed_loop: SlottedClosedLoop, log: dict, *, failur
 
 # --------------------------------------------------------------------------- outputs
 def slotted_log_columns(log: dict) -> tuple[list[str], np.ndarray]:
-    """Column headers ``name [unit]`` and the samples as an (n, columns) array, for the
-    columns of :data:`LOG_COLUMNS_SLOTTED` whose signal is in ``log``."""
-    headers, columns = [], []
-    for name, unit, signal, index in LOG_COLUMNS_SLOTTED:
-        if signal not in log:
-            continue
-        headers.append(f"{name} [{unit}]")
-        columns.append(log[signal] if index is None else log[signal][:, index])
-    return headers, np.column_stack(columns) if columns else np.zeros((0, 0))
+    """:func:`diagrams.outputs.log_columns` with :data:`LOG_COLUMNS_SLOTTED`."""
+    return log_columns(log, LOG_COLUMNS_SLOTTED)
 
 
 def write_slotted_outputs(result: SimulationResult, out_dir: Path, *,
@@ -326,30 +314,9 @@ def write_slotted_outputs(result: SimulationResult, out_dir: Path, *,
     """Write ``metrics.json``, ``log.npz``, ``log.csv`` and the figures
     (``arch_path.png``, ``time_series.png``) into ``out_dir``; returns ``{kind: path}``.
     No ``replay.html`` (the Meshcat replay draws the five-bar only)."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = {"metrics": out_dir / "metrics.json", "log_npz": out_dir / "log.npz",
-             "log_csv": out_dir / "log.csv"}
-    metrics = {"scenario": result.scenario.name, "controller": result.scenario.controller.kind,
-               **result.metrics}
-    paths["metrics"].write_text(json.dumps(jsonable(metrics), indent=2) + "\n")
-    np.savez_compressed(paths["log_npz"], **result.log)
-    headers, table = slotted_log_columns(result.log)
-    np.savetxt(paths["log_csv"], table, delimiter=",", header=",".join(headers), comments="",
-               fmt="%.10g")
-    if figures:
-        from diagrams.slotted_figures import write_slotted_figures
+    from diagrams.slotted_figures import write_slotted_figures
 
-        for path in write_slotted_figures(result, out_dir):
-            paths[path.stem] = path
-    return paths
+    return write_outputs(result, out_dir, figures=figures, layout=LOG_COLUMNS_SLOTTED,
+                         figure_writer=write_slotted_figures)
 
 
-def _max(values) -> float:
-    values = np.asarray(values)
-    return float(values.max()) if values.size else math.nan
-
-
-def _min(values) -> float:
-    values = np.asarray(values)
-    return float(values.min()) if values.size else math.nan

@@ -303,15 +303,20 @@ def load_scenario(filename: str | Path | None = None, *, data: str | None = None
     Keys absent from the file keep the paper's values; unknown keys are refused.
     Raises :class:`ScenarioError` naming the file and the problem.
     """
-    if filename is None and data is None:
-        filename = PAPER_SCENARIO
+    return load_typed_yaml(Scenario, filename if filename is not None or data is not None
+                           else PAPER_SCENARIO, data=data)
+
+
+def load_typed_yaml(schema, filename: str | Path | None = None, *, data: str | None = None):
+    """``yaml_load_typed`` of a file or text into ``schema`` (a scenario dataclass), every
+    loading error turned into a :class:`ScenarioError` naming the file."""
     source = str(filename) if filename is not None else "<text>"
     try:
         if filename is not None:
             if not Path(filename).is_file():
                 raise ScenarioError(f"scenario file {source} does not exist")
-            return yaml_load_typed(schema=Scenario, filename=str(filename))
-        return yaml_load_typed(schema=Scenario, data=data)
+            return yaml_load_typed(schema=schema, filename=str(filename))
+        return yaml_load_typed(schema=schema, data=data)
     except ScenarioError:
         raise
     except (RuntimeError, ValueError, TypeError) as error:

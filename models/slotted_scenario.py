@@ -16,12 +16,19 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed
 
 from models.computed_torque import JointGains
 from models.lpjts_trajectory import ArchSpecification, ArchTrajectory
 from models.parallel_robot import check_threshold
-from models.scenario import INTEGRATORS, SCENARIO_DIRECTORY, RobotConfig, ScenarioError, _positive
+from models.scenario import (
+    INTEGRATORS,
+    SCENARIO_DIRECTORY,
+    RobotConfig,
+    ScenarioError,
+    _positive,
+    load_typed_yaml,
+)
 from models.slotted_five_bar import (
     LPJTS_CONTROLLER_KINDS,
     LPJTS_PROJECTIONS,
@@ -273,19 +280,8 @@ def load_slotted_scenario(filename: str | Path | None = None, *,
     shipped respecting arch (``models/scenarios/lpjts_arch.yaml``). Keys absent from the
     file keep their defaults; unknown keys are refused. Raises :class:`ScenarioError`
     naming the file and the problem."""
-    if filename is None and data is None:
-        filename = LPJTS_SCENARIO
-    source = str(filename) if filename is not None else "<text>"
-    try:
-        if filename is not None:
-            if not Path(filename).is_file():
-                raise ScenarioError(f"scenario file {source} does not exist")
-            return yaml_load_typed(schema=SlottedScenario, filename=str(filename))
-        return yaml_load_typed(schema=SlottedScenario, data=data)
-    except ScenarioError:
-        raise
-    except (RuntimeError, ValueError, TypeError) as error:
-        raise ScenarioError(f"{source}: {error}") from None
+    return load_typed_yaml(SlottedScenario, filename if filename is not None or data is not None
+                           else LPJTS_SCENARIO, data=data)
 
 
 def scenario_mechanism(filename: str | Path | None = None, *, data: str | None = None) -> str:
