@@ -238,27 +238,12 @@ class Scenario:
             raise ScenarioError(f"mechanism = {self.mechanism!r}: this schema is the five-bar's")
         if c.kind not in CONTROLLER_KINDS:
             raise ScenarioError(f"controller.kind = {c.kind!r} is not one of {CONTROLLER_KINDS}")
-        _positive("controller.natural_frequency", c.natural_frequency, "rad/s")
-        _positive("controller.damping_ratio", c.damping_ratio, "")
         for name in ("epsilon", "epsilon_s"):
             try:
                 check_threshold(f"controller.{name}", getattr(c, name))
             except ValueError as error:
                 raise ScenarioError(str(error)) from None
-        if not (math.isfinite(c.period) and c.period >= 0.0):
-            raise ScenarioError(f"controller.period = {c.period} must be ≥ 0 s (0 = continuous)")
-        if c.torque_limit is not None:
-            _positive("controller.torque_limit", c.torque_limit, "N·m")
-        if c.friction_smoothing_velocity is not None and not c.friction_smoothing_velocity >= 0:
-            raise ScenarioError("controller.friction_smoothing_velocity = "
-                                f"{c.friction_smoothing_velocity} must be ≥ 0 rad/s")
-        scale = c.model_scale
-        if len(scale.inertia) != 2:
-            raise ScenarioError(f"controller.model_scale.inertia needs 2 entries, got "
-                                f"{scale.inertia}")
-        for name, value in (("inertia[0]", scale.inertia[0]), ("inertia[1]", scale.inertia[1]),
-                            ("mass", scale.mass), ("friction", scale.friction)):
-            _positive(f"controller.model_scale.{name}", value, "")
+        check_controller_config(c)
         if s.encoder_counts_per_revolution < 0:
             raise ScenarioError(f"sensors.encoder_counts_per_revolution = "
                                 f"{s.encoder_counts_per_revolution} must be ≥ 0 (0 = ideal)")
@@ -295,6 +280,29 @@ class Scenario:
     # ------------------------------------------------------------- YAML
     def to_yaml(self) -> str:
         return yaml_dump_typed(self)
+
+
+def check_controller_config(c, extra_scales: tuple[str, ...] = ()):
+    """The checks every mechanism's controller section shares: gains, period, torque limit,
+    friction smoothing, and the positive model scales (``inertia``, ``mass``, ``friction``
+    and the ``extra_scales`` fields of ``c.model_scale``)."""
+    _positive("controller.natural_frequency", c.natural_frequency, "rad/s")
+    _positive("controller.damping_ratio", c.damping_ratio, "")
+    if not (math.isfinite(c.period) and c.period >= 0.0):
+        raise ScenarioError(f"controller.period = {c.period} must be ≥ 0 s (0 = continuous)")
+    if c.torque_limit is not None:
+        _positive("controller.torque_limit", c.torque_limit, "N·m")
+    if c.friction_smoothing_velocity is not None and not c.friction_smoothing_velocity >= 0:
+        raise ScenarioError("controller.friction_smoothing_velocity = "
+                            f"{c.friction_smoothing_velocity} must be ≥ 0 rad/s")
+    scale = c.model_scale
+    if len(scale.inertia) != 2:
+        raise ScenarioError(f"controller.model_scale.inertia needs 2 entries, got "
+                            f"{scale.inertia}")
+    for name, value in (("inertia[0]", scale.inertia[0]), ("inertia[1]", scale.inertia[1]),
+                        ("mass", scale.mass), ("friction", scale.friction),
+                        *((field_name, getattr(scale, field_name)) for field_name in extra_scales)):
+        _positive(f"controller.model_scale.{name}", value, "")
 
 
 def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:

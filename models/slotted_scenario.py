@@ -12,7 +12,6 @@ and the limit) and plans the arch, before anything is simulated.
 """
 
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from models.scenario import (
     RobotConfig,
     ScenarioError,
     _positive,
+    check_controller_config,
     load_typed_yaml,
 )
 from models.slotted_five_bar import (
@@ -208,26 +208,9 @@ class SlottedScenario:
         if c.kind == "classical" and c.projection != "paper":
             raise ScenarioError(f"controller.projection = {c.projection!r} applies to the "
                                 "robust law only (the classical law never projects)")
-        _positive("controller.natural_frequency", c.natural_frequency, "rad/s")
-        _positive("controller.damping_ratio", c.damping_ratio, "")
         for name in ("epsilon_p", "epsilon_s"):
             _threshold(f"controller.{name}", getattr(c, name))
-        if not (math.isfinite(c.period) and c.period >= 0.0):
-            raise ScenarioError(f"controller.period = {c.period} must be ≥ 0 s (0 = continuous)")
-        if c.torque_limit is not None:
-            _positive("controller.torque_limit", c.torque_limit, "N·m")
-        if c.friction_smoothing_velocity is not None and not c.friction_smoothing_velocity >= 0:
-            raise ScenarioError("controller.friction_smoothing_velocity = "
-                                f"{c.friction_smoothing_velocity} must be ≥ 0 rad/s")
-        scale = c.model_scale
-        if len(scale.inertia) != 2:
-            raise ScenarioError(f"controller.model_scale.inertia needs 2 entries, got "
-                                f"{scale.inertia}")
-        for name, value in (("inertia[0]", scale.inertia[0]), ("inertia[1]", scale.inertia[1]),
-                            ("mass", scale.mass), ("friction", scale.friction),
-                            ("slot_inertia", scale.slot_inertia),
-                            ("slider_mass", scale.slider_mass)):
-            _positive(f"controller.model_scale.{name}", value, "")
+        check_controller_config(c, extra_scales=("slot_inertia", "slider_mass"))
         if s.encoder_counts_per_revolution < 0:
             raise ScenarioError(f"sensors.encoder_counts_per_revolution = "
                                 f"{s.encoder_counts_per_revolution} must be ≥ 0 (0 = ideal)")
