@@ -259,12 +259,12 @@ class Scenario:
         if not (math.isfinite(e.ambiguity_distance) and e.ambiguity_distance >= 0.0):
             raise ScenarioError(f"estimator.ambiguity_distance = {e.ambiguity_distance} must be "
                                 "≥ 0 m")
-        _positive("estimator.max_anchor_age", e.max_anchor_age, "s")
-        _positive("simulation.duration", sim.duration, "s")
-        _positive("simulation.accuracy", sim.accuracy, "")
-        _positive("simulation.max_step", sim.max_step, "s")
-        _positive("simulation.max_joint_error_rad", sim.max_joint_error_rad, "rad")
-        _positive("simulation.max_torque_Nm", sim.max_torque_Nm, "N·m")
+        check_positive("estimator.max_anchor_age", e.max_anchor_age, "s")
+        check_positive("simulation.duration", sim.duration, "s")
+        check_positive("simulation.accuracy", sim.accuracy, "")
+        check_positive("simulation.max_step", sim.max_step, "s")
+        check_positive("simulation.max_joint_error_rad", sim.max_joint_error_rad, "rad")
+        check_positive("simulation.max_torque_Nm", sim.max_torque_Nm, "N·m")
         if sim.plant not in PLANT_KINDS:
             raise ScenarioError(f"simulation.plant = {sim.plant!r} is not one of {PLANT_KINDS}")
         if sim.integrator not in INTEGRATORS:
@@ -286,12 +286,12 @@ def check_controller_config(c, extra_scales: tuple[str, ...] = ()):
     """The checks every mechanism's controller section shares: gains, period, torque limit,
     friction smoothing, and the positive model scales (``inertia``, ``mass``, ``friction``
     and the ``extra_scales`` fields of ``c.model_scale``)."""
-    _positive("controller.natural_frequency", c.natural_frequency, "rad/s")
-    _positive("controller.damping_ratio", c.damping_ratio, "")
+    check_positive("controller.natural_frequency", c.natural_frequency, "rad/s")
+    check_positive("controller.damping_ratio", c.damping_ratio, "")
     if not (math.isfinite(c.period) and c.period >= 0.0):
         raise ScenarioError(f"controller.period = {c.period} must be ≥ 0 s (0 = continuous)")
     if c.torque_limit is not None:
-        _positive("controller.torque_limit", c.torque_limit, "N·m")
+        check_positive("controller.torque_limit", c.torque_limit, "N·m")
     if c.friction_smoothing_velocity is not None and not c.friction_smoothing_velocity >= 0:
         raise ScenarioError("controller.friction_smoothing_velocity = "
                             f"{c.friction_smoothing_velocity} must be ≥ 0 rad/s")
@@ -302,7 +302,7 @@ def check_controller_config(c, extra_scales: tuple[str, ...] = ()):
     for name, value in (("inertia[0]", scale.inertia[0]), ("inertia[1]", scale.inertia[1]),
                         ("mass", scale.mass), ("friction", scale.friction),
                         *((field_name, getattr(scale, field_name)) for field_name in extra_scales)):
-        _positive(f"controller.model_scale.{name}", value, "")
+        check_positive(f"controller.model_scale.{name}", value, "")
 
 
 def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:
@@ -331,7 +331,7 @@ def load_typed_yaml(schema, filename: str | Path | None = None, *, data: str | N
         raise ScenarioError(f"{source}: {error}") from None
 
 
-def _positive(name: str, value, unit: str):
+def check_positive(name: str, value, unit: str):
     try:
         ok = math.isfinite(float(value)) and float(value) > 0.0
     except (TypeError, ValueError):

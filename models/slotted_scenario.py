@@ -25,8 +25,8 @@ from models.scenario import (
     SCENARIO_DIRECTORY,
     RobotConfig,
     ScenarioError,
-    _positive,
     check_controller_config,
+    check_positive,
     load_typed_yaml,
 )
 from models.slotted_five_bar import (
@@ -223,17 +223,17 @@ class SlottedScenario:
             raise ScenarioError(f"sensors.theta_source = {s.theta_source!r} is not one of "
                                 f"{THETA_SOURCES}")
         _threshold("sensors.theta_epsilon", s.theta_epsilon)
-        _positive("simulation.duration", sim.duration, "s")
-        _positive("simulation.accuracy", sim.accuracy, "")
-        _positive("simulation.max_step", sim.max_step, "s")
-        _positive("simulation.max_joint_error_rad", sim.max_joint_error_rad, "rad")
-        _positive("simulation.max_torque_Nm", sim.max_torque_Nm, "N·m")
+        check_positive("simulation.duration", sim.duration, "s")
+        check_positive("simulation.accuracy", sim.accuracy, "")
+        check_positive("simulation.max_step", sim.max_step, "s")
+        check_positive("simulation.max_joint_error_rad", sim.max_joint_error_rad, "rad")
+        check_positive("simulation.max_torque_Nm", sim.max_torque_Nm, "N·m")
         if sim.integrator not in INTEGRATORS:
             raise ScenarioError(f"simulation.integrator = {sim.integrator!r} is not one of "
                                 f"{INTEGRATORS}")
         if len(self.robot.pivot) != 2:
             raise ScenarioError(f"robot.pivot needs 2 entries [m], got {self.robot.pivot}")
-        _positive("robot.slot_inertia", self.robot.slot_inertia, "kg·m²")
+        check_positive("robot.slot_inertia", self.robot.slot_inertia, "kg·m²")
         self.slotted_five_bar()
         try:
             self.control_law()
