@@ -21,6 +21,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from scipy.integrate import solve_ivp
 
 from blocks.actuator_friction import FiveBarActuatorFriction
+from blocks.five_bar_plant import FiveBarPlant
 from diagrams.multibody_five_bar import (
     build_multibody_five_bar,
     distal_tip_positions,
@@ -366,10 +367,8 @@ def _simulate(plant_system, torque, duration, log_period):
 
 
 def test_ports_and_open_loop_motion_agree_with_the_analytic_plant_block():
-    plant_module = pytest.importorskip("blocks.five_bar_plant")
     robot, leg, bound = OPEN_LOOP_CASES["paper_upper_mode"]
-    analytic_block = plant_module.FiveBarPlant(robot=robot,
-                                               initial_end_effector_position=leg.start)
+    analytic_block = FiveBarPlant(robot=robot, initial_end_effector_position=leg.start)
     analytic_block.set_name("analytic_plant")
     multibody = build_multibody_five_bar(robot=robot, initial_end_effector_position=leg.start)
     for kind in ("input", "output"):
