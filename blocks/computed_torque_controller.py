@@ -123,8 +123,8 @@ def SingularityRobustComputedTorqueController_(T):
         ``estimated_end_effector_state`` ``[x; ẋ]`` [m, m/s] (4, from the estimator);
         ``actuation`` ``τ`` [N·m] (2), saturated at ``±torque_limit`` if one is given;
         ``demanded_actuation`` the torque before saturation (2); ``sigma``, ``sigma_s``
-        (1 each, in [0, 1]; 1 for classical/PD); ``inverse_condition`` ``1/κ(A)`` (1; NaN
-        for PD, which does not compute it).
+        (1 each, in [0, 1]; 1 for classical/PD); ``inverse_condition`` ``1/κ(A)`` (1; for
+        every law, a diagnostic of the estimated configuration).
 
         ``period > 0``: sampled with zero-order hold (discrete state holding the outputs,
         updated every ``period`` and at initialization); no output is direct-feedthrough.

@@ -44,9 +44,10 @@ class ComputedTorque(NamedTuple):
     """Torque and diagnostics of one evaluation of a law.
 
     ``torque`` [N·m] (2,); ``sigma``, ``sigma_s`` in [0, 1] (1 = classical model);
-    ``inverse_condition`` ``1/κ(A)``; ``kernel_direction`` unit ``ẋ_s`` (2,);
-    ``platform_acceleration`` the model's ``ẍ`` [m/s²] (2,); ``dropped_wrench`` the part of
-    ``v2ᵀ w_T2`` [N] removed by the projection, ``(1 − σ_s) v2ᵀ w_T2`` (0 for classical/PD).
+    ``inverse_condition`` ``1/κ(A)`` and ``kernel_direction`` unit ``ẋ_s`` (2,) (for every
+    law); ``platform_acceleration`` the model's ``ẍ`` [m/s²] (2,; NaN for PD);
+    ``dropped_wrench`` the part of ``v2ᵀ w_T2`` [N] removed by the projection,
+    ``(1 − σ_s) v2ᵀ w_T2`` (0 for classical/PD).
     """
 
     torque: np.ndarray
@@ -115,25 +116,24 @@ def _torque(robot: FiveBar, kind, x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, qd
     """:func:`five_bar_torque` on scalars (``qdd`` = desired joint velocity ``q̇_d``)."""
     z1, z2 = robot.proximal_inertias
     f1, f2 = robot._friction(qdd0, qdd1, friction_smoothing_velocity)
-    if kind == "pd":
-        zero = 0.0 * u0
-        return ComputedTorque(np.array([z1 * u0 + f1, z2 * u1 + f2]), 1.0, 1.0,
-                              math.nan, np.array([math.nan, math.nan]),
-                              np.array([math.nan, math.nan]), zero)
     m = robot.end_effector_mass
     r1x, r1y, r2x, r2y, b11, b22, bias1, bias2 = robot._loop_terms(x0, x1, q0, q1, xd0, xd1,
                                                                    qd0, qd1)
-    if value_of(b11) == 0.0 or value_of(b22) == 0.0:
-        raise ValueError(f"computed torque undefined at a Type 1 singularity, x = "
-                         f"{[value_of(v) for v in (x0, x1)]}")
     det = r1x * r2y - r1y * r2x
-    g1, g2 = b11 * u0 + bias1, b22 * u1 + bias2  # B u + b
     lam_max, _, (c, s) = symmetric_2x2_eigen(r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y,
                                              r1y * r1y + r2y * r2y)
     e1_sq = lam_max
     e1 = sqrt(e1_sq)
     e2 = (det if value_of(det) >= 0.0 else -det) / e1  # accurate near the locus
     inverse_condition = e2 / e1
+    if kind == "pd":  # no model inversion; 1/κ and the kernel reported as diagnostics
+        return ComputedTorque(np.array([z1 * u0 + f1, z2 * u1 + f2]), 1.0, 1.0,
+                              inverse_condition, np.array([-s, c]),
+                              np.array([math.nan, math.nan]), 0.0 * u0)
+    if value_of(b11) == 0.0 or value_of(b22) == 0.0:
+        raise ValueError(f"computed torque undefined at a Type 1 singularity, x = "
+                         f"{[value_of(v) for v in (x0, x1)]}")
+    g1, g2 = b11 * u0 + bias1, b22 * u1 + bias2  # B u + b
     if kind == "classical":
         if value_of(det) == 0.0:
             raise ZeroDivisionError("classical computed torque divides by det A = 0 "
