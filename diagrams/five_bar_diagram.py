@@ -100,26 +100,32 @@ def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=No
         law=scenario.control_law(robot), period=period,
         torque_limit=controller_config.torque_limit), "controller")
 
-    connect = builder.Connect
-    connect(plant.GetOutputPort("joint_state"), encoder.GetInputPort("joint_state"))
-    connect(encoder.GetOutputPort("measured_joint_state"),
-            estimator.GetInputPort("measured_joint_state"))
-    connect(source.GetOutputPort("desired_end_effector_state"),
-            estimator.GetInputPort("desired_end_effector_state"))
-    connect(estimator.GetOutputPort("estimated_state"), controller.GetInputPort("estimated_state"))
-    connect(estimator.GetOutputPort("estimated_end_effector_state"),
-            controller.GetInputPort("estimated_end_effector_state"))
-    connect(source.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
-    connect(source.GetOutputPort("desired_acceleration"),
-            controller.GetInputPort("desired_acceleration"))
-    connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
-
+    connect_five_bar_loop(builder, source=source, plant=plant, encoder=encoder,
+                          estimator=estimator, controller=controller)
     loggers = add_loggers(builder, subsystems, LOGGED_SIGNALS if log_signals else {},
                           log_period or (period if period > 0.0 else 1e-3))
     diagram = builder.Build()
     diagram.set_name(f"five_bar_closed_loop[{scenario.name}]")
     return FiveBarClosedLoop(diagram=diagram, scenario=scenario, trajectory=trajectory,
                              subsystems=subsystems, loggers=loggers)
+
+
+def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, controller):
+    """The wiring every five-bar-based loop shares, by port name: plant → encoder →
+    estimator → controller → plant, with the references of ``source`` to the estimator
+    (desired end-effector state) and the controller (desired joint state and acceleration).
+    """
+    connect = builder.Connect
+    connect(plant.GetOutputPort("joint_state"), encoder.GetInputPort("joint_state"))
+    connect(encoder.GetOutputPort("measured_joint_state"),
+            estimator.GetInputPort("measured_joint_state"))
+    connect(source.GetOutputPort("desired_end_effector_state"),
+            estimator.GetInputPort("desired_end_effector_state"))
+    for name in ("estimated_state", "estimated_end_effector_state"):
+        connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
+    for name in ("desired_state", "desired_acceleration"):
+        connect(source.GetOutputPort(name), controller.GetInputPort(name))
+    connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
 
 
 def add_loggers(builder, subsystems: dict, signals: dict, period: float) -> dict:

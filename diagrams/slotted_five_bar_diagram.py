@@ -17,7 +17,7 @@ from blocks.slotted_computed_torque_controller import SlottedComputedTorqueContr
 from blocks.slotted_five_bar_plant import SlottedFiveBarPlant
 from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
 from blocks.state_estimator import FiveBarStateEstimator
-from diagrams.five_bar_diagram import add_loggers
+from diagrams.five_bar_diagram import add_loggers, connect_five_bar_loop
 from diagrams.outputs import LOG_COLUMNS, log_columns, write_outputs
 from diagrams.simulation import (
     LEG_END_TOLERANCE_M,
@@ -137,12 +137,9 @@ def build_slotted_five_bar_diagram(scenario: SlottedScenario, *, trajectory=None
         law=scenario.control_law(robot), period=period, torque_limit=config.torque_limit),
         "controller")
 
+    connect_five_bar_loop(builder, source=source, plant=plant, encoder=encoder,
+                          estimator=estimator, controller=controller)
     connect = builder.Connect
-    connect(plant.GetOutputPort("joint_state"), encoder.GetInputPort("joint_state"))
-    connect(encoder.GetOutputPort("measured_joint_state"),
-            estimator.GetInputPort("measured_joint_state"))
-    connect(source.GetOutputPort("desired_end_effector_state"),
-            estimator.GetInputPort("desired_end_effector_state"))
     connect(estimator.GetOutputPort("estimated_end_effector_state"),
             slot_estimator.GetInputPort("estimated_end_effector_state"))
     if sensors.theta_source == "slot_encoder":
@@ -154,15 +151,8 @@ def build_slotted_five_bar_diagram(scenario: SlottedScenario, *, trajectory=None
     else:
         connect(source.GetOutputPort("desired_passive_joint_state"),
                 slot_estimator.GetInputPort("desired_passive_joint_state"))
-    connect(estimator.GetOutputPort("estimated_state"), controller.GetInputPort("estimated_state"))
-    connect(estimator.GetOutputPort("estimated_end_effector_state"),
-            controller.GetInputPort("estimated_end_effector_state"))
     connect(slot_estimator.GetOutputPort("estimated_passive_joint_state"),
             controller.GetInputPort("estimated_passive_joint_state"))
-    connect(source.GetOutputPort("desired_state"), controller.GetInputPort("desired_state"))
-    connect(source.GetOutputPort("desired_acceleration"),
-            controller.GetInputPort("desired_acceleration"))
-    connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
 
     loggers = add_loggers(builder, subsystems, LOGGED_SIGNALS if log_signals else {},
                           log_period or (period if period > 0.0 else 1e-3))
