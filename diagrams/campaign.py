@@ -54,6 +54,7 @@ from pathlib import Path
 
 import numpy as np
 
+from diagrams.outputs import jsonable
 from models.campaign import (
     IDENTITY_COLUMNS,
     Campaign,
@@ -220,7 +221,7 @@ def run_campaign(campaign: Campaign, *, out_dir: str | Path, workers: int = 1,
     write_rows(csv_path, rows, columns)
     summary = summarize_campaign(rows, campaign=campaign, planned_runs=len(planned))
     summary.update(workers=workers, wall_time_s=wall_time, interrupted=interrupted)
-    (out_dir / SUMMARY_JSON_NAME).write_text(json.dumps(_json_safe(summary), indent=2) + "\n")
+    (out_dir / SUMMARY_JSON_NAME).write_text(json.dumps(jsonable(summary), indent=2) + "\n")
     (out_dir / SUMMARY_TEXT_NAME).write_text(format_summary(summary) + "\n")
     if interrupted:
         if progress:
@@ -482,16 +483,6 @@ def format_summary(summary: dict) -> str:
 def _triple(values: dict, scale: float, fmt: str) -> str:
     return "/".join("-" if math.isnan(values[k]) else fmt.format(scale * values[k])
                     for k in ("median", "p95", "max"))
-
-
-def _json_safe(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def _progress_line(row: dict, *, finished: int, total: int, elapsed: float) -> str:
