@@ -104,7 +104,8 @@ def build_slotted_five_bar_diagram(scenario: SlottedScenario, *, trajectory=None
     unchanged), ``joint_encoder``, ``slot_encoder`` (ideal: ``[θ, θ̇]`` of the plant's
     ``passive_joint_state``; absent with ``sensors.theta_source = reference``),
     ``state_estimator`` (the five-bar's FGM estimator), ``slot_state_estimator``,
-    ``controller``, and ``log_<signal>`` for each entry of :data:`LOGGED_SIGNALS`.
+    ``controller``, and the loggers of :func:`diagrams.five_bar_diagram.add_loggers` for
+    :data:`LOGGED_SIGNALS`.
     """
     trajectory = trajectory if trajectory is not None else scenario.validate()
     robot = robot or scenario.slotted_five_bar()
