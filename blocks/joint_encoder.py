@@ -22,8 +22,9 @@ def JointEncoder_(T):
             output_ports:
             - measured_joint_state
 
-        ``joint_state`` and ``measured_joint_state`` are ``[q11, q21, q̇11, q̇21]``
-        [rad, rad/s]. With ``counts_per_revolution = 0`` and ``delay_samples = 0`` the
+        ``joint_state`` and ``measured_joint_state`` are ``[q; q̇]`` [rad, rad/s] for
+        ``num_joints`` joints (default 2: ``[q11, q21, q̇11, q̇21]``; 1 for a passive slot
+        encoder ``[θ, θ̇]``). With ``counts_per_revolution = 0`` and ``delay_samples = 0`` the
         block is an ideal sensor (direct feedthrough, stateless). Otherwise it samples
         every ``period`` seconds:
 
@@ -40,8 +41,8 @@ def JointEncoder_(T):
         """
 
         def _construct(self, *, period: float = 0.001, counts_per_revolution: int = 0,
-                       delay_samples: int = 0, initial_joint_state=(0.0, 0.0, 0.0, 0.0),
-                       converter=None):
+                       delay_samples: int = 0, initial_joint_state=None,
+                       num_joints: int = 2, converter=None):
             LeafSystem_[T].__init__(self, converter)
             if counts_per_revolution < 0 or delay_samples < 0:
                 raise ValueError(f"counts_per_revolution = {counts_per_revolution} and "
@@ -49,12 +50,20 @@ def JointEncoder_(T):
             self.period = float(period)
             self.counts_per_revolution = int(counts_per_revolution)
             self.delay_samples = int(delay_samples)
-            self.initial_joint_state = tuple(float(v) for v in initial_joint_state)
-            self.DeclareVectorInputPort("joint_state", 4)
+            self.num_joints = n = int(num_joints)
+            if n < 1:
+                raise ValueError(f"num_joints = {num_joints} must be ≥ 1")
+            self.initial_joint_state = (
+                (0.0,) * 2 * n if initial_joint_state is None
+                else tuple(float(v) for v in initial_joint_state))
+            if len(self.initial_joint_state) != 2 * n:
+                raise ValueError(f"initial_joint_state needs {2 * n} entries [q; q̇], got "
+                                 f"{len(self.initial_joint_state)}")
+            self.DeclareVectorInputPort("joint_state", 2 * n)
             self.is_ideal = self.counts_per_revolution == 0 and self.delay_samples == 0
             if self.is_ideal:
                 self.DeclareVectorOutputPort(
-                    "measured_joint_state", 4,
+                    "measured_joint_state", 2 * n,
                     lambda context, output: output.SetFromVector(
                         self.get_input_port().Eval(context)),
                     prerequisites_of_calc={self.all_input_ports_ticket()})
@@ -62,9 +71,9 @@ def JointEncoder_(T):
             if not self.period > 0.0:
                 raise ValueError(f"a quantized or delayed encoder needs a sampling period > 0 "
                                  f"s, got {period}")
-            initial = np.concatenate([quantize_angles(self.initial_joint_state[:2],
+            initial = np.concatenate([quantize_angles(self.initial_joint_state[:n],
                                                       self.counts_per_revolution),
-                                      self.initial_joint_state[2:]])
+                                      self.initial_joint_state[n:]])
             self._buffer = self.DeclareDiscreteState(
                 BasicVector_[T](np.tile(initial, self.delay_samples + 1)))
             self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._shift)
@@ -72,37 +81,41 @@ def JointEncoder_(T):
             tickets = {self.xd_ticket()}
             if self.delay_samples == 0:
                 tickets.add(self.all_input_ports_ticket())
-            self.DeclareVectorOutputPort("measured_joint_state", 4, self._calc_measured,
+            self.DeclareVectorOutputPort("measured_joint_state", 2 * n, self._calc_measured,
                                          prerequisites_of_calc=tickets)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, period=other.period,
                             counts_per_revolution=other.counts_per_revolution,
                             delay_samples=other.delay_samples,
-                            initial_joint_state=other.initial_joint_state, converter=converter)
+                            initial_joint_state=other.initial_joint_state,
+                            num_joints=other.num_joints, converter=converter)
 
         def _sample(self, context):
             sample = self.get_input_port().Eval(context)
-            return np.concatenate([quantize_angles(sample[:2], self.counts_per_revolution),
-                                   sample[2:]])
+            n = self.num_joints
+            return np.concatenate([quantize_angles(sample[:n], self.counts_per_revolution),
+                                   sample[n:]])
 
         def _fill(self, context, discrete_state):
             discrete_state.set_value(np.tile(self._sample(context), self.delay_samples + 1))
 
         def _shift(self, context, discrete_state):
             buffer = context.get_discrete_state(self._buffer).CopyToVector()
-            discrete_state.set_value(np.concatenate([self._sample(context), buffer[:-4]]))
+            width = 2 * self.num_joints
+            discrete_state.set_value(np.concatenate([self._sample(context), buffer[:-width]]))
 
         def _calc_measured(self, context, output):
             buffer = context.get_discrete_state(self._buffer).CopyToVector()
-            d = self.delay_samples
-            newest = self._sample(context) if d == 0 else buffer[4 * (d - 1):4 * d]
-            previous = buffer[4 * d:4 * d + 4]
+            d, n = self.delay_samples, self.num_joints
+            width = 2 * n
+            newest = self._sample(context) if d == 0 else buffer[width * (d - 1):width * d]
+            previous = buffer[width * d:width * (d + 1)]
             if self.counts_per_revolution > 0:
-                velocity = (newest[:2] - previous[:2]) / self.period
+                velocity = (newest[:n] - previous[:n]) / self.period
             else:
-                velocity = newest[2:]
-            output.SetFromVector(np.concatenate([newest[:2], velocity]))
+                velocity = newest[n:]
+            output.SetFromVector(np.concatenate([newest[:n], velocity]))
 
     return Impl
 

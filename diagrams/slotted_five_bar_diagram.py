@@ -39,7 +39,7 @@ LOGGED_SIGNALS = {
     "assembly_mode": ("five_bar_plant", "assembly_mode"),
     "passive_joint_state": ("five_bar_plant", "passive_joint_state"),
     "measured_joint_state": ("joint_encoder", "measured_joint_state"),
-    "measured_slot_state": ("slot_encoder", "y0"),
+    "measured_slot_state": ("slot_encoder", "measured_joint_state"),
     "desired_state": ("trajectory_source", "desired_state"),
     "desired_acceleration": ("trajectory_source", "desired_acceleration"),
     "desired_end_effector_state": ("trajectory_source", "desired_end_effector_state"),
@@ -101,8 +101,10 @@ def build_slotted_five_bar_diagram(scenario: SlottedScenario, *, trajectory=None
     Subsystem names: ``trajectory_source``, ``five_bar_plant`` (the
     :class:`SlottedFiveBarPlant`; the five-bar diagram's names, so
     :func:`diagrams.simulation.configure_simulator` and its divergence monitor apply
-    unchanged), ``joint_encoder``, ``slot_encoder`` (ideal: ``[θ, θ̇]`` of the plant's
-    ``passive_joint_state``; absent with ``sensors.theta_source = reference``),
+    unchanged), ``joint_encoder``, ``slot_joint_state`` (``[θ, θ̇]`` of the plant's
+    ``passive_joint_state``) and ``slot_encoder`` (a one-joint
+    :class:`blocks.joint_encoder.JointEncoder`), both absent with
+    ``sensors.theta_source = reference``,
     ``state_estimator`` (the five-bar's FGM estimator), ``slot_state_estimator``,
     ``controller``, and the loggers of :func:`diagrams.five_bar_diagram.add_loggers` for
     :data:`LOGGED_SIGNALS`.
@@ -146,9 +148,16 @@ def build_slotted_five_bar_diagram(scenario: SlottedScenario, *, trajectory=None
     if sensors.theta_source == "slot_encoder":
         selector = np.zeros((2, 4))
         selector[0, 0] = selector[1, 2] = 1.0
-        slot_encoder = add(MatrixGain(selector), "slot_encoder")
-        connect(plant.GetOutputPort("passive_joint_state"), slot_encoder.get_input_port())
-        connect(slot_encoder.get_output_port(), slot_estimator.GetInputPort("measured_slot_state"))
+        slot_joint = add(MatrixGain(selector), "slot_joint_state")  # [θ, θ̇] of [θ, ρ, θ̇, ρ̇]
+        slot_encoder = add(JointEncoder(period=period,
+                                        counts_per_revolution=sensors.slot_counts_per_revolution,
+                                        delay_samples=sensors.delay_samples,
+                                        initial_joint_state=(start.passive[0], 0.0), num_joints=1),
+                           "slot_encoder")
+        connect(plant.GetOutputPort("passive_joint_state"), slot_joint.get_input_port())
+        connect(slot_joint.get_output_port(), slot_encoder.GetInputPort("joint_state"))
+        connect(slot_encoder.GetOutputPort("measured_joint_state"),
+                slot_estimator.GetInputPort("measured_slot_state"))
     else:
         connect(source.GetOutputPort("desired_passive_joint_state"),
                 slot_estimator.GetInputPort("desired_passive_joint_state"))

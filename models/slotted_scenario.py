@@ -119,12 +119,14 @@ class SlottedControllerConfig:
 @dataclass
 class SlottedSensorConfig:
     """Active encoders as :class:`models.scenario.SensorConfig`. ``theta_source``:
-    slot_encoder (an ideal passive encoder on the slot pivot, default) | reference (no slot
-    encoder: θ from the platform estimate, from the desired θ near the pivot where it is
+    slot_encoder (a passive encoder on the slot pivot, default; ``slot_counts_per_revolution``
+    quantizes it, 0 = ideal, and it shares ``delay_samples``) | reference (no slot encoder:
+    θ from the platform estimate, from the desired θ near the pivot where it is
     unobservable); ``theta_epsilon`` [m] of that blend."""
 
     encoder_counts_per_revolution: int = 0
     delay_samples: int = 0
+    slot_counts_per_revolution: int = 0
     theta_source: str = "slot_encoder"
     theta_epsilon: float = 0.005
 
@@ -214,9 +216,13 @@ class SlottedScenario:
         if s.encoder_counts_per_revolution < 0:
             raise ScenarioError(f"sensors.encoder_counts_per_revolution = "
                                 f"{s.encoder_counts_per_revolution} must be ≥ 0 (0 = ideal)")
+        if s.slot_counts_per_revolution < 0:
+            raise ScenarioError(f"sensors.slot_counts_per_revolution = "
+                                f"{s.slot_counts_per_revolution} must be ≥ 0 (0 = ideal)")
         if s.delay_samples < 0:
             raise ScenarioError(f"sensors.delay_samples = {s.delay_samples} must be ≥ 0")
-        if c.period == 0.0 and (s.delay_samples > 0 or s.encoder_counts_per_revolution > 0):
+        if c.period == 0.0 and (s.delay_samples > 0 or s.encoder_counts_per_revolution > 0
+                                or s.slot_counts_per_revolution > 0):
             raise ScenarioError("sensors: quantization and delay need a sampled controller "
                                 "(controller.period > 0)")
         if s.theta_source not in THETA_SOURCES:

@@ -56,6 +56,8 @@ BLOCKS = {
     "encoder_ideal": lambda: JointEncoder(period=0.001),
     "encoder_quantized": lambda: JointEncoder(period=0.001, counts_per_revolution=2**17),
     "encoder_delayed": lambda: JointEncoder(period=0.001, delay_samples=2),
+    "encoder_one_joint": lambda: JointEncoder(period=0.001, counts_per_revolution=4096,
+                                              delay_samples=1, num_joints=1),
     "estimator_sampled": lambda: FiveBarStateEstimator(robot=ROBOT, period=0.001),
     "estimator_continuous": lambda: FiveBarStateEstimator(robot=ROBOT, period=0.0),
     "controller_sampled": lambda: SingularityRobustComputedTorqueController(
@@ -93,6 +95,7 @@ FEEDTHROUGH = [
     ("encoder_ideal", "joint_state", "measured_joint_state", True),
     ("encoder_quantized", "joint_state", "measured_joint_state", True),
     ("encoder_delayed", "joint_state", "measured_joint_state", False),
+    ("encoder_one_joint", "joint_state", "measured_joint_state", False),
     ("estimator_sampled", "measured_joint_state", "estimated_end_effector_state", True),
     ("estimator_continuous", "measured_joint_state", "assembly_mode", True),
     ("controller_sampled", "estimated_state", "actuation", False),

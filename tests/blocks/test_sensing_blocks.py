@@ -191,8 +191,34 @@ def test_estimator_bad_configuration(kwargs, message):
         FiveBarStateEstimator(robot=ROBOT, **kwargs)
 
 
+@pytest.mark.parametrize("counts, delay", [(0, 2), (4096, 0), (4096, 2)])
+def test_one_joint_encoder_is_the_two_joint_one_on_a_single_angle(counts, delay):
+    """The slot's one-joint encoder against the two-joint encoder's first joint."""
+    two = JointEncoder(period=0.01, counts_per_revolution=counts, delay_samples=delay,
+                       initial_joint_state=(0.3, 0.0, 0.0, 0.0))
+    one = JointEncoder(period=0.01, counts_per_revolution=counts, delay_samples=delay,
+                       initial_joint_state=(0.3, 0.0), num_joints=1)
+    outputs = []
+    for system, width in ((two, 4), (one, 2)):
+        simulator = Simulator(system)
+        context = simulator.get_mutable_context()
+        samples = []
+        for k in range(6):
+            angle, rate = 0.3 + 0.011 * k, 1.1
+            value = [angle, 0.0, rate, 0.0] if width == 4 else [angle, rate]
+            system.GetInputPort("joint_state").FixValue(context, value)
+            simulator.AdvanceTo(0.01 * k + 1e-6)
+            measured = system.GetOutputPort("measured_joint_state").Eval(context)
+            samples.append([measured[0], measured[width // 2]])
+        outputs.append(np.array(samples))
+    np.testing.assert_allclose(outputs[1], outputs[0], rtol=0, atol=1e-12)
+    assert not np.allclose(outputs[1][:, 0], 0.3 + 0.011 * np.arange(6))  # it did act
+
+
 @pytest.mark.parametrize("kwargs, message", [
     (dict(counts_per_revolution=-1), "must be ≥ 0"),
+    (dict(num_joints=0), "num_joints"),
+    (dict(initial_joint_state=(0.0, 0.0)), "needs 4 entries"),
     (dict(period=0.0, delay_samples=1), "sampling period"),
 ])
 def test_encoder_bad_configuration(kwargs, message):

@@ -171,7 +171,29 @@ def test_continuous_time_controller_also_crosses():
     assert result.failure is None and result.metrics["crossings"] == 1
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("sensors", [
+    "{slot_counts_per_revolution: 4096}",
+    "{slot_counts_per_revolution: 131072, encoder_counts_per_revolution: 131072,"
+    " delay_samples: 1}",
+])
+def test_quantized_and_delayed_encoders_still_cross(sensors):
+    scenario = load_slotted_scenario(data=f"sensors: {sensors}\n")
+    closed_loop = build_slotted_five_bar_diagram(scenario)
+    encoder = closed_loop.diagram.GetSubsystemByName("slot_encoder")
+    assert encoder.counts_per_revolution == scenario.sensors.slot_counts_per_revolution
+    result = simulate_slotted(scenario, closed_loop=closed_loop)
+    assert result.failure is None and result.metrics["crossings"] == 1
+    assert result.metrics["final_position_error_m"] < 1e-3
+    assert result.metrics["peak_torque_Nm"] < 2.0
+    # The estimator saw quantized slot angles: multiples of the count.
+    step = 2 * np.pi / scenario.sensors.slot_counts_per_revolution
+    theta = result.log["measured_slot_state"][:, 0] / step
+    np.testing.assert_allclose(theta, np.round(theta), atol=1e-6)
+
+
 BAD = [
+    ("sensors: {slot_counts_per_revolution: -1}", "sensors.slot_counts_per_revolution = -1"),
     ("controller: {kind: pd}", "controller.kind = 'pd' is not one of"),
     ("controller: {projection: half}", "controller.projection = 'half'"),
     ("controller: {kind: classical, projection: none}", "applies to the robust law only"),
