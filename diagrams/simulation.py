@@ -119,8 +119,11 @@ def run_closed_loop(closed_loop, duration: float | None = None) -> ClosedLoopRun
     try:
         simulator.Initialize()
         simulator.AdvanceTo(duration)
-    except (RuntimeError, ValueError, ArithmeticError) as error:
-        failure = f"stopped at t = {simulator.get_context().get_time():.4f} s: {error}"
+    except (RuntimeError, ValueError, ArithmeticError, SystemExit) as error:
+        # SystemExit: Drake's internal assertions surface in Python as SystemExit
+        # (DESIGN.md §7); the run is over either way and its log is still worth keeping.
+        reason = str(error) or type(error).__name__
+        failure = f"stopped at t = {simulator.get_context().get_time():.4f} s: {reason}"
     wall_time = time.perf_counter() - wall_start
     context = simulator.get_context()
     return ClosedLoopRun(log=logged(closed_loop, context), failure=failure, wall_time=wall_time,
