@@ -1,34 +1,33 @@
-"""Per-tick costs of the models (a script, not a test): ``python benchmarks/run_benchmarks.py``.
+"""Benchmarks (run on demand, not tests): ``make bench`` = ``python -m diagrams.benchmark``.
 
-Times with :mod:`timeit` (best of several repeats, so the number is the cost of the code,
-not of the machine's other load) one evaluation of
+Speed targets are measured here, never in timed tests that would flake on a shared
+machine. Two sections:
 
-- the robust computed-torque law, through :meth:`ControlLaw.torque` (eq. 55 + the law) and
-  :func:`five_bar_torque` directly, on floats (target ≤ 10 µs a tick);
-- the classical law, for comparison;
-- the plant's :meth:`FiveBar.forward_dynamics` (one derivative evaluation);
-
-then the whole default scenario through ``diagrams.simulation.simulate``
-(:mod:`bench_simulation`: wall time, real-time factor, and the accuracy check against a
-10× tighter integrator).
-
-Inputs are NumPy arrays of float64, as a Drake block receives them from its ports, taken on
-the paper's trajectory (Table 2) both away from the Type 2 locus (σ = 1) and at its crossing
-(σ = 0). Sections are functions returning ``{label: microseconds}``; :func:`main` prints them.
+- the per-tick model functions on floats, timed with :mod:`timeit` (best of several
+  repeats, so the number is the cost of the code, not of the machine's other load): the
+  robust computed-torque law through :meth:`ControlLaw.torque` (eq. 55 + the law) and
+  :func:`five_bar_torque` directly (target ≤ 10 µs a tick), the classical law, and
+  :meth:`FiveBar.forward_dynamics` (one derivative evaluation of the plant). Inputs are
+  NumPy float arrays, as a block receives them, on the paper's trajectory away from the
+  locus (σ = 1) and at its crossing (σ = 0);
+- the whole default scenario through :func:`diagrams.simulation.simulate`: wall time and
+  real-time factor (best of several runs, one process), and the accuracy check against a
+  run with a 10× tighter integrator accuracy and step (joint trajectories).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
+import copy
 import timeit
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import numpy as np
 
-from models.computed_torque import ControlLaw, five_bar_torque  # noqa: E402
-from models.five_bar import FiveBar  # noqa: E402
-from models.trajectory import paper_trajectory  # noqa: E402
+from diagrams.simulation import simulate
+from models.computed_torque import ControlLaw, five_bar_torque, wrap_angle
+from models.five_bar import FiveBar
+from models.scenario import load_scenario
+from models.trajectory import paper_trajectory
 
 
 def best_microseconds(function, *, number: int = 2000, repeat: int = 7) -> float:
@@ -79,8 +78,38 @@ def print_table(title: str, results: dict) -> None:
         print(f"{label:<{width}}  {microseconds:7.2f} µs")
 
 
+def bench_simulation(repeats: int = 5) -> dict:
+    scenario = load_scenario()
+    runs = [simulate(scenario) for _ in range(repeats)]
+    best = min(runs, key=lambda r: r.metrics["wall_time_s"])
+    tight = copy.deepcopy(scenario)
+    tight.simulation.accuracy = scenario.simulation.accuracy / 10.0
+    tight.simulation.max_step = scenario.simulation.max_step / 10.0
+    reference = simulate(tight)
+    q, q_ref = best.log["joint_state"][:, :2], reference.log["joint_state"][:, :2]
+    n = min(len(q), len(q_ref))
+    difference = np.max(np.abs(np.vectorize(wrap_angle)(q[:n] - q_ref[:n])))
+    return {
+        "wall_time_s": best.metrics["wall_time_s"],
+        "median_wall_time_s": float(np.median([r.metrics["wall_time_s"] for r in runs])),
+        "real_time_factor": best.metrics["real_time_factor"],
+        "integrator_steps": best.extras["integrator_steps"],
+        "tight_integrator_steps": reference.extras["integrator_steps"],
+        "joint_difference_vs_tight_rad": float(difference),
+        "success": best.metrics["success"],
+    }
+
+
+def print_simulation(result: dict) -> None:
+    print("\ndefault scenario (1.6 s simulated, 1 kHz control), best of the runs")
+    print("-" * 48)
+    for key, value in result.items():
+        print(f"{key:34s} {value:.4g}" if isinstance(value, float) else f"{key:34s} {value}")
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m diagrams.benchmark",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--number", type=int, default=2000, help="calls per repeat")
     parser.add_argument("--repeat", type=int, default=7, help="repeats (best is kept)")
     parser.add_argument("--simulation-repeats", type=int, default=5,
@@ -89,8 +118,6 @@ def main(argv=None) -> int:
     print_table("models (per call, floats)", bench_models(number=args.number,
                                                            repeat=args.repeat))
     if args.simulation_repeats > 0:
-        from bench_simulation import bench_simulation, print_simulation
-
         print_simulation(bench_simulation(args.simulation_repeats))
     return 0
 
