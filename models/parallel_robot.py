@@ -59,16 +59,26 @@ def extended_platform_acceleration(A, B, b, M_ax, c_ax, q_ddot_a, sigma: float) 
     ``ẋ_s`` the kernel direction of ``A`` (smallest right singular vector).
     ``A⁻¹`` is not formed when ``σ = 0``.
     """
-    A, B = np.asarray(A, float), np.asarray(B, float)
-    b, q_ddot_a = np.asarray(b, float), np.asarray(q_ddot_a, float)
-    x_s, _, _ = smallest_singular_direction(A)
-    A_e = np.vstack([A, x_s @ np.asarray(M_ax, float)])
-    B_e = np.vstack([B, np.zeros((1, B.shape[1]))])
-    b_e = np.append(b, x_s @ np.asarray(c_ax, float))
-    extended = -np.linalg.pinv(A_e) @ (B_e @ q_ddot_a + b_e)
+    return blended_extended_solve(A, B, b, M_ax, c_ax, q_ddot_a, sigma)
+
+
+def blended_extended_solve(matrix, coupling, bias, row_mass, row_bias, q_ddot_a,
+                           sigma: float) -> np.ndarray:
+    """The common form of eqs. (38) and (42): ``z`` from ``matrix z = −(coupling q̈_a +
+    bias)``, blended by ``σ`` with the least-squares solution of the system extended by
+    the kernel row ``k = v_min(matrix)``: ``[matrix; kᵀ row_mass] z = −([coupling; 0] q̈_a +
+    [bias; kᵀ row_bias])``. ``matrix⁻¹`` is not formed when ``σ = 0``."""
+    matrix, coupling = np.asarray(matrix, float), np.asarray(coupling, float)
+    bias, q_ddot_a = np.asarray(bias, float), np.asarray(q_ddot_a, float)
+    kernel, _, _ = smallest_singular_direction(matrix)
+    extended_matrix = np.vstack([matrix, kernel @ np.asarray(row_mass, float)])
+    extended_coupling = np.vstack([coupling, np.zeros((1, coupling.shape[1]))])
+    extended_bias = np.append(bias, kernel @ np.asarray(row_bias, float))
+    extended = -np.linalg.pinv(extended_matrix) @ (extended_coupling @ q_ddot_a
+                                                   + extended_bias)
     if sigma == 0.0:
         return extended
-    classical = -np.linalg.solve(A, B @ q_ddot_a + b)
+    classical = -np.linalg.solve(matrix, coupling @ q_ddot_a + bias)
     return sigma * classical + (1.0 - sigma) * extended
 
 
@@ -326,18 +336,7 @@ def extended_passive_acceleration(Jd, Jda, n, M_de, c_de, q_ddot_a, sigma_p: flo
     closure rows) against the criterion row (units of ``τ_d``); like eq. (36) the result
     is exact only when the system is consistent.
     """
-    Jd, Jda = np.asarray(Jd, float), np.asarray(Jda, float)
-    n, q_ddot_a = np.asarray(n, float), np.asarray(q_ddot_a, float)
-    _, _, Vt = np.linalg.svd(Jd)
-    q_ds = Vt[-1]
-    J_de = np.vstack([Jd, q_ds @ np.asarray(M_de, float)])
-    J_dae = np.vstack([Jda, np.zeros((1, Jda.shape[1]))])
-    n_e = np.append(n, q_ds @ np.asarray(c_de, float))
-    extended = -np.linalg.pinv(J_de) @ (J_dae @ q_ddot_a + n_e)
-    if sigma_p == 0.0:
-        return extended
-    classical = -np.linalg.solve(Jd, Jda @ q_ddot_a + n)
-    return sigma_p * classical + (1.0 - sigma_p) * extended
+    return blended_extended_solve(Jd, Jda, n, M_de, c_de, q_ddot_a, sigma_p)
 
 
 def lpjts_wrench(A, B, Jd, Jda, tau_a, tau_d, w_x) -> np.ndarray:
