@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from models.five_bar import FiveBar
+from models.mechanisms.five_bar import FiveBar
 
 
 class FiveBarActuatorFriction(LeafSystem):

@@ -8,7 +8,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from models.computed_torque import ControlLaw
+from models.control.computed_torque import ControlLaw
 from models.scalar import value_of
 
 _OUTPUTS = (("actuation", 2), ("demanded_actuation", 2), ("sigma", 1), ("sigma_s", 1),
@@ -108,7 +108,7 @@ def SingularityRobustComputedTorqueController_(T):
             - inverse_condition
 
         Outer loop, eq. (55): ``u = q̈_d + Kd (q̇_d − q̇) + Kp (q_d − q)``, then the law of
-        ``law.kind`` (:mod:`models.computed_torque`):
+        ``law.kind`` (:mod:`models.control.computed_torque`):
 
         - ``robust``: platform acceleration from the extended loop closure blended by
           ``σ(1/κ(A), ε)`` (eqs. 35-39), inverse dynamics ``J_T2ᵀ τ = w_T2`` (eqs. 17, 60)

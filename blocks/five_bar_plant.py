@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from models.five_bar import FiveBar
+from models.mechanisms.five_bar import FiveBar
 from models.scalar import value_of
 
 
@@ -38,11 +38,13 @@ def FiveBarPlant_(T):
         direct-feedthrough.
 
         Numeric parameter 0: the dynamic parameters of
-        :meth:`models.five_bar.FiveBar.dynamic_parameter_vector` (a context may vary them;
+        :meth:`~models.mechanisms.five_bar.FiveBar.dynamic_parameter_vector` (a context may vary
+        them;
         on AutoDiffXd their values are used, without derivatives). The geometry is fixed
         at construction.
 
-        Limits: raises :class:`models.five_bar.Type1SingularityError` when the state comes
+        Limits: raises :class:`~models.mechanisms.five_bar.Type1SingularityError` when the state
+        comes
         within ``type1_margin`` (sine of a proximal–distal angle) of the workspace
         boundary, and ``ValueError`` if it leaves the workspace: end-effector coordinates
         break down there. Not designed for: gravity (horizontal plane), link flexibility.

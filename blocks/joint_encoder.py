@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from models.estimation import quantize_angles
+from models.estimation.forward_geometry import quantize_angles
 
 
 @TemplateSystem.define("JointEncoder_")

@@ -8,7 +8,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.math import SpatialVelocity
 from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
-from models.five_bar import FiveBar
+from models.mechanisms.five_bar import FiveBar
 
 
 class FiveBarMultibodyOutputs(LeafSystem):

@@ -7,8 +7,8 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from models.parallel_robot import check_threshold
-from models.slotted_five_bar import SlottedFiveBar
+from models.control.generic import check_threshold
+from models.mechanisms.slotted_five_bar import SlottedFiveBar
 
 #: Where the slot angle θ comes from.
 THETA_SOURCES = ("slot_encoder", "reference")
@@ -18,7 +18,7 @@ THETA_SOURCES = ("slot_encoder", "reference")
 def SlotStateEstimator_(T):
     class Impl(LeafSystem_[T]):
         """Estimates the passive-joint state ``[θ, ρ, θ̇, ρ̇]`` of the slotted five-bar
-        (:mod:`models.slotted_five_bar`). Used after
+        (:mod:`models.mechanisms.slotted_five_bar`). Used after
         :class:`blocks.state_estimator.FiveBarStateEstimator`, which gives the platform
         ``x, ẋ`` from the active encoders (five-bar FGM selected by assembly mode).
 

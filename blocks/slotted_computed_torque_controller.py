@@ -15,8 +15,8 @@ from blocks.computed_torque_controller import (
     require_finite_torque,
     saturate,
 )
+from models.mechanisms.slotted_five_bar import SlottedControlLaw, SlottedState
 from models.scalar import value_of
-from models.slotted_five_bar import SlottedControlLaw, SlottedState
 
 _OUTPUTS = (("actuation", 2), ("demanded_actuation", 2), ("sigma_p", 1), ("sigma_s", 1),
             ("inverse_condition", 1))

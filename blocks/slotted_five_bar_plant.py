@@ -7,15 +7,16 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from models.mechanisms.slotted_five_bar import SlottedFiveBar
 from models.scalar import value_of
-from models.slotted_five_bar import SlottedFiveBar
 
 
 @TemplateSystem.define("SlottedFiveBarPlant_")
 def SlottedFiveBarPlant_(T):
     class Impl(LeafSystem_[T]):
         """The paper's five-bar with a passive slotted guide pivoted at ``A3`` (Six et al.
-        2017, §2.3.2; :mod:`models.slotted_five_bar`), simulated in the passive coordinates
+        2017, §2.3.2; :mod:`models.mechanisms.slotted_five_bar`), simulated in the passive
+    coordinates
         ``(θ, ρ)``, which stay regular through the LPJTS singularity ``ρ = 0``.
 
         .. pydrake_system::

@@ -7,7 +7,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from models.lpjts_trajectory import ArchTrajectory
+from models.planning.lpjts_trajectory import ArchTrajectory
 from models.scalar import value_of
 
 _OUTPUTS = (("desired_state", 4), ("desired_acceleration", 2),
@@ -19,7 +19,8 @@ _OUTPUTS = (("desired_state", 4), ("desired_acceleration", 2),
 @TemplateSystem.define("SlottedFiveBarTrajectorySource_")
 def SlottedFiveBarTrajectorySource_(T):
     class Impl(LeafSystem_[T]):
-        """Reference signals of a planned arch (:class:`models.lpjts_trajectory.ArchTrajectory`)
+        """Reference signals of a planned arch
+    (:class:`models.planning.lpjts_trajectory.ArchTrajectory`)
         as functions of time.
 
         .. pydrake_system::

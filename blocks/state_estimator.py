@@ -7,11 +7,11 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from models.estimation import end_effector_velocity_estimate, select_branch
-from models.five_bar import FiveBar
-from models.parallel_robot import check_threshold
+from models.config.scenario import KERNEL_VELOCITY_SOURCES
+from models.control.generic import check_threshold
+from models.estimation.forward_geometry import end_effector_velocity_estimate, select_branch
+from models.mechanisms.five_bar import FiveBar
 from models.scalar import value_of
-from models.scenario import KERNEL_VELOCITY_SOURCES
 
 
 @TemplateSystem.define("FiveBarStateEstimator_")
@@ -39,13 +39,14 @@ def FiveBarStateEstimator_(T):
         most ``max_anchor_age`` [s] old): quantized encoders keep the solutions about
         ``sqrt(2 l2 δ)`` apart near the locus (0.8 mm for 2^17 counts), more than the
         robot moves in one period, so re-anchoring on the chosen branch at every sample
-        would snap back to the old branch (see :mod:`models.estimation`). Circles that
+        would snap back to the old branch (see :mod:`models.estimation.forward_geometry`).
+    Circles that
         miss each other (noise near the singularity) are clamped to the tangent point,
         never NaN; the prediction's side of the elbows' line then gives the mode.
 
         Velocity: ``ẋ = −A⁻¹B q̇`` with the component along ``ker A``, unobservable near the
         locus, blended by ``σ(1/κ(A), ε)`` of eq. (39) with a reference
-        (:func:`models.estimation.end_effector_velocity_estimate`):
+        (:func:`models.estimation.forward_geometry.end_effector_velocity_estimate`):
         ``kernel_velocity="desired"`` (default) takes it from the desired end-effector
         velocity (paper §3.4, valid while tracking is reliable); ``"held"`` (sampled
         estimator only) takes the kernel component of the anchor estimate, the velocity

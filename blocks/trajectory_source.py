@@ -6,8 +6,8 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from models.planning.trajectory import CrossingTrajectory, HoldPosition
 from models.scalar import value_of
-from models.trajectory import CrossingTrajectory, HoldPosition
 
 
 @TemplateSystem.define("FiveBarTrajectorySource_")
@@ -25,8 +25,8 @@ def FiveBarTrajectorySource_(T):
             - desired_end_effector_acceleration
             - planned_assembly_mode
 
-        ``trajectory`` is a :class:`models.trajectory.CrossingTrajectory` (Table 2 or any
-        validated sequence of legs), a :class:`models.trajectory.HoldPosition`, or any
+        ``trajectory`` is a :class:`models.planning.trajectory.CrossingTrajectory` (Table 2 or any
+        validated sequence of legs), a :class:`models.planning.trajectory.HoldPosition`, or any
         object with their ``references(t)`` and ``assembly_mode(t)``. Joint
         references come from the inverse geometry and the loop closures:
         ``q_d = IGM(x_d)``, ``q̇_d = −B⁻¹A ẋ_d``, ``q̈_d = −B⁻¹(A ẍ_d + b)``.

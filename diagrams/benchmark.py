@@ -24,10 +24,10 @@ import timeit
 import numpy as np
 
 from diagrams.simulation import simulate
-from models.computed_torque import ControlLaw, five_bar_torque, wrap_angle
-from models.five_bar import FiveBar
-from models.scenario import load_scenario
-from models.trajectory import paper_trajectory
+from models.config.scenario import load_scenario
+from models.control.computed_torque import ControlLaw, five_bar_torque, wrap_angle
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import paper_trajectory
 
 
 def best_microseconds(function, *, number: int = 2000, repeat: int = 7) -> float:

@@ -2,7 +2,7 @@
 
     python -m diagrams.campaign FILE.yaml [--out DIR] [--workers N] [--runs N]
 
-The campaign (``models.campaign``; shipped ones in ``models/scenarios/campaigns/``) is
+The campaign (``models.config.campaign``; shipped ones in ``models/scenarios/campaigns/``) is
 expanded in the parent process into runs, each a run id and the full scenario as YAML
 text. Worker processes (``spawn`` start method) load that text, validate it, build their
 own Diagram and simulate it (:func:`diagrams.simulation.simulate`); nothing Drake crosses
@@ -55,7 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from diagrams.outputs import jsonable
-from models.campaign import (
+from models.config.campaign import (
     IDENTITY_COLUMNS,
     Campaign,
     CampaignError,
@@ -64,7 +64,7 @@ from models.campaign import (
     format_value,
     load_campaign,
 )
-from models.scenario import ScenarioError, load_scenario
+from models.config.scenario import ScenarioError, load_scenario
 
 #: Metric columns of ``runs.csv`` after the parameter columns (units in the names; the
 #: definitions are :func:`diagrams.simulation.compute_metrics`'s). ``reason`` says why a

@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from models.computed_torque import wrap_angle  # noqa: E402
-from models.five_bar import FiveBar  # noqa: E402
+from models.control.computed_torque import wrap_angle  # noqa: E402
+from models.mechanisms.five_bar import FiveBar  # noqa: E402
 
 
 def plot_cartesian_path(robot: FiveBar, log: dict, *, trajectory=None, ax=None, title=None):

@@ -12,8 +12,8 @@ from blocks.five_bar_plant import FiveBarPlant
 from blocks.joint_encoder import JointEncoder
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
-from models.scenario import Scenario
-from models.trajectory import CrossingTrajectory, HoldPosition
+from models.config.scenario import Scenario
+from models.planning.trajectory import CrossingTrajectory, HoldPosition
 
 #: Logged signals: name → (subsystem, output port).
 LOGGED_SIGNALS = {
@@ -55,7 +55,7 @@ def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=No
     """Wire trajectory source → controller → plant → encoder → estimator → controller.
 
     ``trajectory`` defaults to the scenario's plan (validated); a
-    :class:`models.trajectory.HoldPosition` regulates at a point. ``log_period`` [s]
+    :class:`models.planning.trajectory.HoldPosition` regulates at a point. ``log_period`` [s]
     defaults to the control period (1 ms when continuous). ``plant`` overrides the
     plant system (it must have the ports of :class:`blocks.five_bar_plant.FiveBarPlant`);
     by default the scenario's ``simulation.plant`` chooses. ``log_signals=False`` leaves

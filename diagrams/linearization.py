@@ -29,9 +29,9 @@ from blocks.five_bar_plant import FiveBarPlant
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
 from diagrams.five_bar_diagram import FiveBarClosedLoop, build_five_bar_diagram
-from models.five_bar import FiveBar
-from models.scenario import Scenario
-from models.trajectory import HoldPosition
+from models.config.scenario import Scenario
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import HoldPosition
 
 
 def frictionless(robot: FiveBar) -> FiveBar:
@@ -77,7 +77,7 @@ def linearize_closed_loop(point, *, scenario: Scenario | None = None,
     """Linearize plant + estimator + controller (continuous time) holding ``point`` [m].
 
     The equilibrium is the robot at rest at ``point`` with the controller's reference held
-    there (:class:`models.trajectory.HoldPosition`). Friction is removed unless
+    there (:class:`models.planning.trajectory.HoldPosition`). Friction is removed unless
     ``with_friction`` (the plant's smoothed Coulomb friction adds damping ``f_c/v`` the
     controller does not cancel, since it compensates friction on the desired velocity).
     """

@@ -12,7 +12,7 @@
   plant) with ``A`` built from that end-effector point and the elbows of the measured
   ``q``.
 
-Inside: the SDF of :func:`models.five_bar_sdf.five_bar_sdf` (two serial arms) on a
+Inside: the SDF of :func:`models.mechanisms.five_bar_sdf.five_bar_sdf` (two serial arms) on a
 discrete MultibodyPlant with a SAP-family solver, the loop closed by a ball constraint
 between the two distal tips (``AddBallConstraint`` needs SAP, DESIGN.md §7), and
 :class:`FiveBarActuatorFriction`, which subtracts the friction of eq. (58),
@@ -25,8 +25,8 @@ samples ``actuation`` at the start of each step (zero-order hold) and integrates
 first-order scheme, so its trajectories differ from the continuous model by O(time_step);
 the ball constraint is compliant (SAP's near-rigid regime), so the two distal tips drift
 apart, by about 0.4 µm at 1 ms (∝ time_step², the end-effector mass being shared by the two
-tips, see :mod:`models.five_bar_sdf`); the distal links carry
-:data:`models.five_bar_sdf.NEGLIGIBLE_MASS`. Measured against the analytic model under
+tips, see :mod:`models.mechanisms.five_bar_sdf`); the distal links carry
+:data:`models.mechanisms.five_bar_sdf.NEGLIGIBLE_MASS`. Measured against the analytic model under
 the same torque history (tests/diagrams/test_multibody_five_bar.py): end-effector paths
 within about 0.13 mm at 1 ms, halving with the step; about nine tenths of it come from
 the friction torque being evaluated on the joint velocities at the start of each step
@@ -54,8 +54,8 @@ from pydrake.systems.framework import (
 
 from blocks.actuator_friction import FiveBarActuatorFriction
 from blocks.multibody_outputs import FiveBarMultibodyOutputs
-from models.five_bar import FiveBar
-from models.five_bar_sdf import (
+from models.mechanisms.five_bar import FiveBar
+from models.mechanisms.five_bar_sdf import (
     ACTUATED_JOINTS,
     DISTAL_LINKS,
     END_EFFECTOR_LINK,

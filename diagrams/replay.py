@@ -28,7 +28,7 @@ import numpy as np
 from pydrake.geometry import Box, Cylinder, Meshcat, MeshcatParams, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 
-from models.five_bar import FiveBar
+from models.mechanisms.five_bar import FiveBar
 
 ROOT = "/five_bar"
 LINK_RADIUS = 0.004  # [m]

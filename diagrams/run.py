@@ -10,7 +10,7 @@ with status 0 on success, 1 when the run did not succeed (diverged or missed a c
 
 A file whose top-level ``mechanism`` is ``slotted_five_bar`` (e.g.
 ``models/scenarios/lpjts_arch.yaml``) is the LPJTS case
-(:mod:`models.slotted_scenario`): crossings are the sign changes of ρ, the figures are
+(:mod:`models.config.slotted_scenario`): crossings are the sign changes of ρ, the figures are
 ``arch_path.png`` and ``time_series.png``, and there is no ``replay.html``.
 """
 
@@ -20,7 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from models.scenario import PAPER_SCENARIO, ScenarioError, load_scenario
+from models.config.scenario import PAPER_SCENARIO, ScenarioError, load_scenario
 
 SUMMARY_KEYS = (
     ("success", "", "{}"), ("crossings", "", "{}"), ("crossing_times", "s", "{}"),
@@ -75,8 +75,8 @@ def run_scenario_file(path: Path, out_dir: Path, *, figures: bool = True,
     The file's top-level ``mechanism`` (default ``five_bar``) selects the schema."""
     from diagrams.outputs import write_outputs
     from diagrams.simulation import simulate
-    from models.slotted_scenario import MECHANISM as SLOTTED
-    from models.slotted_scenario import scenario_mechanism
+    from models.config.slotted_scenario import MECHANISM as SLOTTED
+    from models.config.slotted_scenario import scenario_mechanism
 
 
     mechanism = scenario_mechanism(path)
@@ -96,7 +96,7 @@ def run_scenario_file(path: Path, out_dir: Path, *, figures: bool = True,
 
 def _run_slotted_scenario_file(path: Path, out_dir: Path, *, figures: bool, replay: bool):
     from diagrams.slotted_five_bar_diagram import simulate_slotted, write_slotted_outputs
-    from models.slotted_scenario import load_slotted_scenario
+    from models.config.slotted_scenario import load_slotted_scenario
 
     scenario = load_slotted_scenario(path)
     scenario.validate()

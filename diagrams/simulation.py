@@ -11,8 +11,8 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import EventStatus
 
 from diagrams.five_bar_diagram import FiveBarClosedLoop, build_five_bar_diagram, logged
-from models.computed_torque import wrap_angle
-from models.scenario import Scenario
+from models.config.scenario import Scenario
+from models.control.computed_torque import wrap_angle
 
 #: Tolerance on where each leg must end [m] for ``success``.
 LEG_END_TOLERANCE_M = 5e-3
@@ -85,7 +85,7 @@ def simulate(scenario: Scenario, *, duration: float | None = None,
 
     A run that diverges, or whose blocks raise (Type 1 singularity, non-finite torque,
     leaving the workspace), stops there: the result keeps the log up to that time and
-    ``failure`` says why. Invalid scenarios raise :class:`models.scenario.ScenarioError`
+    ``failure`` says why. Invalid scenarios raise :class:`models.config.scenario.ScenarioError`
     before anything is simulated.
     """
     closed_loop = closed_loop or build_five_bar_diagram(scenario)

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from models.slotted_five_bar import SlottedFiveBar  # noqa: E402
+from models.mechanisms.slotted_five_bar import SlottedFiveBar  # noqa: E402
 
 
 def plot_mechanism(robot: SlottedFiveBar, passive, *, ax, color="0.3", label=None):

@@ -1,5 +1,5 @@
 """The slotted five-bar's closed loop (LPJTS case) as one Drake Diagram, built from a
-:class:`models.slotted_scenario.SlottedScenario`; its simulation, metrics and outputs."""
+:class:`models.config.slotted_scenario.SlottedScenario`; its simulation, metrics and outputs."""
 
 from __future__ import annotations
 
@@ -27,9 +27,9 @@ from diagrams.simulation import (
     run_closed_loop,
     sign_changes,
 )
-from models.computed_torque import wrap_angle
-from models.lpjts_trajectory import ArchTrajectory
-from models.slotted_scenario import SlottedScenario
+from models.config.slotted_scenario import SlottedScenario
+from models.control.computed_torque import wrap_angle
+from models.planning.lpjts_trajectory import ArchTrajectory
 
 #: Logged signals: name → (subsystem, output port). ``measured_slot_state`` only with the
 #: slot encoder.
@@ -182,7 +182,7 @@ def simulate_slotted(scenario: SlottedScenario, *, duration: float | None = None
 
     A run that diverges, or whose blocks raise (non-finite or unbounded torque, leaving the
     workspace), stops there: the result keeps the log up to that time and ``failure`` says
-    why. Invalid scenarios raise :class:`models.scenario.ScenarioError` first.
+    why. Invalid scenarios raise :class:`models.config.scenario.ScenarioError` first.
     """
     closed_loop = closed_loop or build_slotted_five_bar_diagram(scenario)
     run = run_closed_loop(closed_loop, duration)

@@ -31,7 +31,7 @@ def test_readme_composition_snippet_crosses_the_singularity(capsys):
 
 
 def test_readme_scenario_example_is_a_valid_scenario():
-    from models.scenario import load_scenario
+    from models.config.scenario import load_scenario
 
     text = README.read_text()
     example = re.findall(r"```yaml\n(.*?)```", text, flags=re.S)[0]

@@ -1,4 +1,4 @@
-"""SingularityRobustComputedTorqueController against models.computed_torque."""
+"""SingularityRobustComputedTorqueController against models.control.computed_torque."""
 
 import numpy as np
 import pytest
@@ -8,9 +8,9 @@ from blocks.computed_torque_controller import (
     ControllerDivergenceError,
     SingularityRobustComputedTorqueController,
 )
-from models.computed_torque import ControlLaw, JointGains
-from models.five_bar import FiveBar
-from models.trajectory import paper_trajectory
+from models.control.computed_torque import ControlLaw, JointGains
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import paper_trajectory
 
 ROBOT = FiveBar.paper_prototype()
 TRAJECTORY = paper_trajectory(ROBOT)

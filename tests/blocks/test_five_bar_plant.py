@@ -5,7 +5,7 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, InitializeAutoDiff
 
 from blocks.five_bar_plant import FiveBarPlant
-from models.five_bar import FiveBar, Type1SingularityError
+from models.mechanisms.five_bar import FiveBar, Type1SingularityError
 
 ROBOT = FiveBar.paper_prototype()
 

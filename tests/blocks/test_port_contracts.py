@@ -15,11 +15,11 @@ from blocks.slotted_five_bar_plant import SlottedFiveBarPlant
 from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
-from models.computed_torque import ControlLaw
-from models.five_bar import FiveBar
-from models.lpjts_trajectory import ArchTrajectory
-from models.slotted_five_bar import SlottedControlLaw, SlottedFiveBar
-from models.trajectory import paper_trajectory
+from models.control.computed_torque import ControlLaw
+from models.mechanisms.five_bar import FiveBar
+from models.mechanisms.slotted_five_bar import SlottedControlLaw, SlottedFiveBar
+from models.planning.lpjts_trajectory import ArchTrajectory
+from models.planning.trajectory import paper_trajectory
 
 ROBOT = FiveBar.paper_prototype()
 SLOTTED = SlottedFiveBar.issue_prototype()

@@ -10,9 +10,9 @@ from pydrake.trajectories import PiecewisePolynomial
 from blocks.joint_encoder import JointEncoder
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
-from models.estimation import select_branch
-from models.five_bar import FiveBar
-from models.trajectory import paper_trajectory
+from models.estimation.forward_geometry import select_branch
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import paper_trajectory
 
 ROBOT = FiveBar.paper_prototype()
 TRAJECTORY = paper_trajectory(ROBOT)

@@ -1,4 +1,4 @@
-"""The slotted five-bar's blocks against models.slotted_five_bar (FixValue on the ports).
+"""The slotted five-bar's blocks against models.mechanisms.slotted_five_bar (FixValue on the ports).
 
 Port lists, feedthrough and AutoDiff conversion of these blocks are checked with the other
 blocks' in test_port_contracts.py.
@@ -15,9 +15,9 @@ from blocks.slot_state_estimator import SlotStateEstimator
 from blocks.slotted_computed_torque_controller import SlottedComputedTorqueController
 from blocks.slotted_five_bar_plant import SlottedFiveBarPlant
 from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
-from models.computed_torque import JointGains
-from models.lpjts_trajectory import ArchTrajectory, violating_arch
-from models.slotted_five_bar import LPJTS_PROJECTIONS, SlottedControlLaw, SlottedFiveBar
+from models.control.computed_torque import JointGains
+from models.mechanisms.slotted_five_bar import LPJTS_PROJECTIONS, SlottedControlLaw, SlottedFiveBar
+from models.planning.lpjts_trajectory import ArchTrajectory, violating_arch
 
 ROBOT = SlottedFiveBar.issue_prototype()
 ARCH = ArchTrajectory(ROBOT)
@@ -244,7 +244,7 @@ def test_a_law_that_divides_by_rho_over_the_pivot_raises_a_divergence(kind, proj
 
 
 def test_controller_refuses_the_five_bar_law():
-    from models.computed_torque import ControlLaw
+    from models.control.computed_torque import ControlLaw
 
     with pytest.raises(ValueError, match="SlottedControlLaw"):
         SlottedComputedTorqueController(law=ControlLaw(model=ROBOT.five_bar))

@@ -21,7 +21,7 @@ from diagrams.campaign import (
     run_campaign,
     run_campaign_row,
 )
-from models.campaign import (
+from models.config.campaign import (
     CAMPAIGN_DIRECTORY,
     Campaign,
     CampaignError,
@@ -33,7 +33,7 @@ from models.campaign import (
     expand_campaign,
     load_campaign,
 )
-from models.scenario import load_scenario
+from models.config.scenario import load_scenario
 
 SMOKE = CAMPAIGN_DIRECTORY / "smoke.yaml"
 SHIPPED = sorted(CAMPAIGN_DIRECTORY.glob("*.yaml"))

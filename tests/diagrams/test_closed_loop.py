@@ -7,7 +7,7 @@ import pytest
 
 from diagrams.run import main
 from diagrams.simulation import simulate
-from models.scenario import ScenarioError, load_scenario
+from models.config.scenario import ScenarioError, load_scenario
 
 PERTURBED = """
 name: perturbed
@@ -138,7 +138,7 @@ def test_diverging_run_stops_and_keeps_its_log(tmp_path):
 @pytest.mark.slow
 def test_multibody_plant_scenario_crosses_twice_from_the_cli(tmp_path):
     """The controller on a plant it was not derived from (SDF + SAP ball constraint)."""
-    from models.scenario import SCENARIO_DIRECTORY
+    from models.config.scenario import SCENARIO_DIRECTORY
 
     out = tmp_path / "multibody"
     scenario_file = SCENARIO_DIRECTORY / "paper_multibody.yaml"

@@ -14,8 +14,8 @@ from diagrams.linearization import (
     pole_map,
     sampled_closed_loop,
 )
-from models.scenario import Scenario
-from models.trajectory import HoldPosition, paper_trajectory
+from models.config.scenario import Scenario
+from models.planning.trajectory import HoldPosition, paper_trajectory
 
 # Equilibria clear of the Type 2 locus (σ = σ_s = 1), in both assembly modes.
 EQUILIBRIA = [((0.0, 0.15), 1), ((0.03, 0.13), 1), ((-0.03, 0.12), 1), ((0.0, 0.12), 1),

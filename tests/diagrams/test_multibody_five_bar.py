@@ -30,8 +30,8 @@ from diagrams.multibody_five_bar import (
     multibody_plant_of,
     set_multibody_five_bar_state,
 )
-from models.five_bar import FiveBar
-from models.five_bar_sdf import (
+from models.mechanisms.five_bar import FiveBar
+from models.mechanisms.five_bar_sdf import (
     ACTUATED_JOINTS,
     END_EFFECTOR_LINK,
     END_EFFECTOR_SOCKET_LINK,
@@ -43,7 +43,7 @@ from models.five_bar_sdf import (
     PROXIMAL_LINKS,
     five_bar_sdf,
 )
-from models.trajectory import CrossingTrajectory, Leg
+from models.planning.trajectory import CrossingTrajectory, Leg
 
 PAPER = FiveBar.paper_prototype()
 ASYMMETRIC = FiveBar(base_joints=((-0.06, 0.0), (0.055, 0.005)),
@@ -60,7 +60,7 @@ ANALYTIC_PLANT_PORTS = {"inputs": {"actuation": 2},
 # ----------------------------------------------------------------- the SDF model
 def test_committed_sdf_is_the_generator_output_for_the_paper_prototype():
     assert PAPER_SDF_PATH.read_text(encoding="utf-8") == five_bar_sdf(PAPER), (
-        "models/five_bar.sdf is stale: run `python -m models.five_bar_sdf`")
+        "models/mechanisms/five_bar.sdf is stale: run `python -m models.mechanisms.five_bar_sdf`")
 
 
 def _parsed_plant(sdf_text=None, url=None):

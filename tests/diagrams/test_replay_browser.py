@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 
 from diagrams.replay import write_replay_html
-from models.five_bar import FiveBar
-from models.trajectory import paper_trajectory
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import paper_trajectory
 
 PAPER = FiveBar.paper_prototype()
 FRAMES_PER_SECOND = 60.0

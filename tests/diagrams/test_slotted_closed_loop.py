@@ -15,8 +15,8 @@ from diagrams.slotted_five_bar_diagram import (
     planned_inverse_dynamics,
     simulate_slotted,
 )
-from models.scenario import ScenarioError
-from models.slotted_scenario import (
+from models.config.scenario import ScenarioError
+from models.config.slotted_scenario import (
     LPJTS_SCENARIO,
     SCENARIO_DIRECTORY,
     ArchConfig,

@@ -4,7 +4,7 @@ closure, workspace samplers. Exposed as fixtures (the tests folders have no __in
 import numpy as np
 import pytest
 
-from models.five_bar import FiveBar
+from models.mechanisms.five_bar import FiveBar
 
 WORKING_MODES = [(1, -1), (1, 1), (-1, 1), (-1, -1)]
 

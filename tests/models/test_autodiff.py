@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 
-from models.computed_torque import ControlLaw, five_bar_torque
-from models.five_bar import FiveBar
+from models.control.computed_torque import ControlLaw, five_bar_torque
+from models.mechanisms.five_bar import FiveBar
 
 ROBOTS = {
     "paper": FiveBar.paper_prototype(),

@@ -1,5 +1,5 @@
-"""The joint-space laws of models.computed_torque: the robust law against the classical one
-(away from the locus) and against the generic numpy route of models.parallel_robot
+"""The joint-space laws of models.control.computed_torque: the robust law against the classical one
+(away from the locus) and against the generic numpy route of models.control.generic
 (everywhere), its consistency on the locus, continuity through a crossing, boundedness
 where the classical law blows up; the σ transition and the validation errors."""
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from models.computed_torque import (
+from models.control.computed_torque import (
     CONTROLLER_KINDS,
     ControlLaw,
     JointGains,
@@ -16,9 +16,9 @@ from models.computed_torque import (
     outer_loop_acceleration,
     wrap_angle,
 )
-from models.five_bar import FiveBar
-from models.parallel_robot import check_threshold, proximity_blend, type2_computed_torque
-from models.trajectory import paper_trajectory
+from models.control.generic import check_threshold, proximity_blend, type2_computed_torque
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import paper_trajectory
 
 # ----------------------------------------------------------------------------- helpers
 

@@ -1,4 +1,4 @@
-"""Dynamics of models.five_bar: the end-effector-coordinate plant against an independent
+"""Dynamics of models.mechanisms.five_bar: the end-effector-coordinate plant against an independent
 Lagrange-multiplier route, energy conservation through the Type 2 locus, and the classical
 inverse dynamics played open loop."""
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from models.five_bar import FiveBar
-from models.parallel_robot import classical_inverse_dynamics
-from models.trajectory import CrossingTrajectory, Leg, paper_legs
+from models.control.generic import classical_inverse_dynamics
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import CrossingTrajectory, Leg, paper_legs
 
 FRICTIONLESS = dict(coulomb_friction=(0.0, 0.0), friction_offsets=(0.0, 0.0))
 

@@ -1,4 +1,4 @@
-"""Geometry and kinematics of models.five_bar, checked against the definitions of
+"""Geometry and kinematics of models.mechanisms.five_bar, checked against the definitions of
 DESIGN.md §3 by finite differences, independent formulas and round trips."""
 
 import math
@@ -7,8 +7,8 @@ from functools import partial
 import numpy as np
 import pytest
 
-from models.five_bar import FiveBar
-from models.trajectory import CrossingTrajectory, paper_legs
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import CrossingTrajectory, paper_legs
 
 # ----------------------------------------------------------------------------- IGM
 

@@ -8,14 +8,14 @@ import numpy as np
 import numpy.polynomial.polynomial as P
 import pytest
 
-from models.lpjts_trajectory import (
+from models.mechanisms.slotted_five_bar import SlottedFiveBar
+from models.planning.lpjts_trajectory import (
     DEFAULT_VIOLATION,
     ArchSpecification,
     ArchTrajectory,
     violating_arch,
 )
-from models.slotted_five_bar import SlottedFiveBar
-from models.trajectory import TrajectoryError
+from models.planning.trajectory import TrajectoryError
 
 
 def central(f, t, step, order=1):

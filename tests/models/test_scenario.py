@@ -1,4 +1,4 @@
-"""The scenario schema of models.scenario: the shipped paper.yaml is Scenario(), bad files
+"""The scenario schema of models.config.scenario: the shipped paper.yaml is Scenario(), bad files
 are refused naming the key, YAML round trips."""
 
 import dataclasses
@@ -6,15 +6,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from models.computed_torque import ControlLaw
-from models.scenario import (
+from models.config.scenario import (
     PAPER_SCENARIO,
     LegConfig,
     Scenario,
     ScenarioError,
     load_scenario,
 )
-from models.trajectory import paper_legs, paper_trajectory
+from models.control.computed_torque import ControlLaw
+from models.planning.trajectory import paper_legs, paper_trajectory
 
 
 def test_paper_yaml_is_the_default_scenario():

@@ -13,10 +13,8 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from scipy.integrate import solve_ivp
 
-from models.computed_torque import JointGains, outer_loop_acceleration
-from models.five_bar import FiveBar
-from models.lpjts_trajectory import ArchTrajectory, violating_arch
-from models.parallel_robot import (
+from models.control.computed_torque import JointGains, outer_loop_acceleration
+from models.control.generic import (
     classical_inverse_dynamics,
     classical_passive_computed_torque,
     constrained_forward_dynamics,
@@ -28,7 +26,13 @@ from models.parallel_robot import (
     passive_active_jacobian,
     projected_lpjts_torque,
 )
-from models.slotted_five_bar import SlottedControlLaw, SlottedFiveBar, five_bar_model_terms
+from models.mechanisms.five_bar import FiveBar
+from models.mechanisms.slotted_five_bar import (
+    SlottedControlLaw,
+    SlottedFiveBar,
+    five_bar_model_terms,
+)
+from models.planning.lpjts_trajectory import ArchTrajectory, violating_arch
 
 EPSILON = 0.005  # default ε_p = ε_s [m]
 

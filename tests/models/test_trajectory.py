@@ -1,4 +1,4 @@
-"""The crossing planner of models.trajectory: Table 2 (with its erratum), C² joins,
+"""The crossing planner of models.planning.trajectory: Table 2 (with its erratum), C² joins,
 the criterion, the refusals, and the joint references by finite differences."""
 
 import dataclasses
@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from models.five_bar import FiveBar
-from models.trajectory import (
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import (
     CrossingTrajectory,
     Leg,
     TrajectoryError,

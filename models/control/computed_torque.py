@@ -14,7 +14,7 @@ Three laws share one signature (:func:`five_bar_torque`), selected by ``kind``:
   * projected solve of ``J_T2ᵀ τ = w_T2`` (eqs. 49-52):
     ``τ = B A [v1v1ᵀ/e1² + σ_s v2v2ᵀ/e2²] w_T2`` — the ``v2`` component of ``Vᵀ w_T2`` is
     scaled by ``σ_s`` and dropped (not divided) when ``σ_s = 0``. This is the continuous
-    limit of eqs. (49)-(52); see :func:`models.parallel_robot.projected_type2_torque`.
+    limit of eqs. (49)-(52); see :func:`models.control.generic.projected_type2_torque`.
 - ``"classical"`` — classical CTC, eq. (12)/(56) with ``A⁻¹`` everywhere (explicit 2×2
   adjugate inverse, no projection). Blows up near a Type 2 singularity.
 - ``"pd"`` — decentralized PD with friction compensation, ``τ = Z(Kd ė + Kp e) + f(q̇_d)``
@@ -33,8 +33,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.five_bar import FiveBar
-from models.parallel_robot import check_threshold, proximity_blend
+from models.control.generic import check_threshold, proximity_blend
+from models.mechanisms.five_bar import FiveBar
 from models.scalar import sqrt, symmetric_2x2_eigen, unpack2, value_of
 
 CONTROLLER_KINDS = ("robust", "classical", "pd")

@@ -2,7 +2,7 @@
 singularity (Six et al. 2017, §2.3.2, §3.1.2, §3.2.2, §3.3).
 
 Mechanism (horizontal plane, SI units, no gravity). The five-bar of
-:class:`models.five_bar.FiveBar` (same geometry and base parameters) carries, at its
+:class:`models.mechanisms.five_bar.FiveBar` (same geometry and base parameters) carries, at its
 end-effector pin ``x = P``, a slider of point mass ``m_s`` that runs without friction in the
 straight slot of a link pivoted on the base at ``A3`` (inertia ``I3`` about the pivot). The
 slot passes through the pivot.
@@ -53,14 +53,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.computed_torque import JointGains, outer_loop_acceleration
-from models.five_bar import FiveBar
-from models.parallel_robot import (
+from models.control.computed_torque import JointGains, outer_loop_acceleration
+from models.control.generic import (
     LPJTSMeasures,
     ParallelRobotTerms,
     check_threshold,
     proximity_blend,
 )
+from models.mechanisms.five_bar import FiveBar
 from models.scalar import atan2, cos, sin, sqrt, value_of
 
 LPJTS_CONTROLLER_KINDS = ("robust", "classical")
@@ -424,7 +424,7 @@ class SlottedFiveBar:
         ``∂x/∂q_d = Jd``): ``q̈_a = K q̈_d + k_a`` with ``k_a = B⁻¹(A d − b)``, ``ẍ = Jd q̈_d
         − d``, and ``Kᵀ(Z q̈_a + f − τ) + Jdᵀ m ẍ + τ_d = 0``, i.e.
         ``M_s q̈_d = Kᵀ(τ − f(q̇_a) − Z k_a) + (−2 (m + m_s) ρ ρ̇ θ̇, (m + m_s) ρ θ̇²)``.
-        Equal to the multiplier form (:func:`models.parallel_robot.constrained_forward_dynamics`)
+        Equal to the multiplier form (:func:`models.control.generic.constrained_forward_dynamics`)
         and regular through ``ρ = 0``. Actuator friction is smoothed
         (:meth:`FiveBar.friction_terms`); the guide is frictionless. Scalar-generic.
         """
@@ -491,7 +491,7 @@ class SlottedFiveBar:
         [rad/s²] (eq. 55); friction on the desired joint velocity ``q_dot_desired``.
 
         ``kind="robust"`` (eqs. 46-48 evaluated at ``u``; closed form of
-        :func:`models.parallel_robot.lpjts_computed_torque`), with ``e = ẍ + d``:
+        :func:`models.control.generic.lpjts_computed_torque`), with ``e = ẍ + d``:
 
         - ``ẍ = −A⁻¹(B u + b)`` (29) (``A`` regular: the five-bar's Type 2 locus is not
           on the motion);

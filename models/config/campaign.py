@@ -50,7 +50,7 @@ model, not the simulated robot):
 =============================== =================================================
 
 Values are not validated here beyond their types: a grid value that makes a scenario
-invalid is a run whose row records the :class:`models.scenario.ScenarioError` (a
+invalid is a run whose row records the :class:`models.config.scenario.ScenarioError` (a
 campaign is data; one bad point must not lose the others).
 """
 # No ``from __future__ import annotations``: yaml_load_typed needs real annotations.
@@ -64,8 +64,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from models.computed_torque import CONTROLLER_KINDS
-from models.scenario import SCENARIO_DIRECTORY, Scenario, ScenarioError, load_scenario
+from models.config.scenario import SCENARIO_DIRECTORY, Scenario, ScenarioError, load_scenario
+from models.control.computed_torque import CONTROLLER_KINDS
 
 CAMPAIGN_DIRECTORY = SCENARIO_DIRECTORY / "campaigns"
 

@@ -2,9 +2,9 @@
 through the pivot ``A3``, loadable from YAML.
 
 Dataclasses read by ``pydrake.common.yaml.yaml_load_typed`` (unknown keys are refused), as
-:mod:`models.scenario` for the five-bar; ``mechanism: slotted_five_bar`` at the top of a
+:mod:`models.config.scenario` for the five-bar; ``mechanism: slotted_five_bar`` at the top of a
 file selects this schema in the CLI. Every field has a default, so ``SlottedScenario()`` is
-the respecting arch of :class:`models.lpjts_trajectory.ArchSpecification` under the robust
+the respecting arch of :class:`models.planning.lpjts_trajectory.ArchSpecification` under the robust
 law. Shipped files: ``models/scenarios/lpjts_arch*.yaml``. Units: rad, m, s, N·m.
 
 :meth:`SlottedScenario.validate` checks every value (the message names the key, the value
@@ -17,10 +17,7 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump_typed
 
-from models.computed_torque import JointGains
-from models.lpjts_trajectory import ArchSpecification, ArchTrajectory
-from models.parallel_robot import check_threshold
-from models.scenario import (
+from models.config.scenario import (
     INTEGRATORS,
     SCENARIO_DIRECTORY,
     RobotConfig,
@@ -29,12 +26,15 @@ from models.scenario import (
     check_positive,
     load_typed_yaml,
 )
-from models.slotted_five_bar import (
+from models.control.computed_torque import JointGains
+from models.control.generic import check_threshold
+from models.mechanisms.slotted_five_bar import (
     LPJTS_CONTROLLER_KINDS,
     LPJTS_PROJECTIONS,
     SlottedControlLaw,
     SlottedFiveBar,
 )
+from models.planning.lpjts_trajectory import ArchSpecification, ArchTrajectory
 
 MECHANISM = "slotted_five_bar"
 LPJTS_SCENARIO = SCENARIO_DIRECTORY / "lpjts_arch.yaml"
@@ -46,7 +46,7 @@ _ARCH = ArchSpecification()
 
 @dataclass
 class SlottedRobotConfig:
-    """The five-bar (:class:`models.scenario.RobotConfig`, the paper's prototype) and the
+    """The five-bar (:class:`models.config.scenario.RobotConfig`, the paper's prototype) and the
     guide: ``pivot`` ``A3`` [m], ``slot_inertia`` ``I3`` about the pivot [kg·m²],
     ``slider_mass`` ``m_s`` [kg]."""
 
@@ -58,7 +58,7 @@ class SlottedRobotConfig:
 
 @dataclass
 class ArchConfig:
-    """:class:`models.lpjts_trajectory.ArchSpecification` fields (rad, m, s; ``None``: the
+    """:class:`models.planning.lpjts_trajectory.ArchSpecification` fields (rad, m, s; ``None``: the
     plain quintic's value at ``t_s``), ``violating`` to plan an arch with
     ``crossing_angular_acceleration ≠ 0`` deliberately, and the planner's margins."""
 
@@ -118,7 +118,7 @@ class SlottedControllerConfig:
 
 @dataclass
 class SlottedSensorConfig:
-    """Active encoders as :class:`models.scenario.SensorConfig`. ``theta_source``:
+    """Active encoders as :class:`models.config.scenario.SensorConfig`. ``theta_source``:
     slot_encoder (a passive encoder on the slot pivot, default; ``slot_counts_per_revolution``
     quantizes it, 0 = ideal, and it shares ``delay_samples``) | reference (no slot encoder:
     θ from the platform estimate, from the desired θ near the pivot where it is
@@ -135,7 +135,7 @@ class SlottedSensorConfig:
 class SlottedSimulationConfig:
     """``duration`` [s] (default: the arch and 0.2 s of rest); integrator and its target
     accuracy; divergence guards stop the run (log kept). Same keys as
-    :class:`models.scenario.SimulationConfig` where they mean the same."""
+    :class:`models.config.scenario.SimulationConfig` where they mean the same."""
 
     duration: float = 0.8
     integrator: str = "runge_kutta3"
@@ -167,7 +167,7 @@ class SlottedScenario:
             raise ScenarioError(f"robot: {error}") from None
 
     def five_bar(self):
-        """The five-bar alone (:class:`models.five_bar.FiveBar`)."""
+        """The five-bar alone (:class:`models.mechanisms.five_bar.FiveBar`)."""
         return self.slotted_five_bar().five_bar
 
     def controller_model(self, robot: SlottedFiveBar | None = None) -> SlottedFiveBar:

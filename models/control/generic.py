@@ -8,7 +8,7 @@ Lagrangian terms: ``τ_a`` (3), ``τ_d`` (4), ``w_x`` (5).
 
 These are float-only, dimension-generic reference implementations built on
 ``numpy.linalg`` (SVD, pseudo-inverse). The five-bar's closed-form fast path
-(:mod:`models.computed_torque`) is one instance of them and is tested against them.
+(:mod:`models.control.computed_torque`) is one instance of them and is tested against them.
 """
 
 from __future__ import annotations
@@ -160,7 +160,7 @@ def type2_computed_torque(*, A, B, b, Z, M_x, friction, u, epsilon, epsilon_s) -
 # =========================================================================================
 #
 # Everything below is dimension-generic and float-only (numpy.linalg); a mechanism's fast,
-# scalar-generic path (e.g. :mod:`models.slotted_five_bar`) is tested against it.
+# scalar-generic path (e.g. :mod:`models.mechanisms.slotted_five_bar`) is tested against it.
 # Layouts: ``x`` (n_dof), ``q_a`` (n_dof), ``q_d`` (n_d). Where the paper inverts ``J_da``
 # (eqs. 23, 41) it is square, ``n_d = n_dof``; those functions say so and refuse otherwise.
 

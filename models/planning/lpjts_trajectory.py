@@ -6,7 +6,7 @@ opposite signs, so the pin passes over ``A3`` once, at the chosen time ``t_s``. 
 ``ρ0 > 0 > ρf`` and ``θ`` increasing, the platform draws an arch whose apex is ``A3``
 (e.g. θ from −60° to +60° while ρ goes from +30 mm to −30 mm: ``x`` from (15, 104) mm up to
 ``A3`` = (0, 130) mm and down to (−15, 104) mm). Three C² pieces, as the Type 2 planner
-(:mod:`models.trajectory`):
+(:mod:`models.planning.trajectory`):
 
 1. a fifth-degree polynomial per coordinate from rest to the state of the crossing window
    at ``t_si = t_s − half_window``;
@@ -21,7 +21,7 @@ The LPJTS criterion (Table 1, ``q̇_dsᵀ τ_d = 0`` with ``q̇_ds = (1, 0)`` at
 ``1/(t − t_s)``). ``θ`` is then linear on the window (odd-symmetric about ``t_s`` up to the
 constant), which also keeps ``θ̈/ρ`` bounded and smooth through ``t_s``.
 
-References follow through the maps of :class:`models.slotted_five_bar.SlottedFiveBar`:
+References follow through the maps of :class:`models.mechanisms.slotted_five_bar.SlottedFiveBar`:
 ``x = A3 + ρ u(θ)``, ``ẋ = Jd q̇_d``, ``ẍ = Jd q̈_d − d`` and the five-bar's IGM,
 ``q̇_a = −B⁻¹A ẋ``, ``q̈_a = −B⁻¹(A ẍ + b)``. The planner checks every sample (period
 ``check_period``): reachable, clear of Type 1 (``type1_margin`` on
@@ -38,8 +38,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.slotted_five_bar import SlottedFiveBar, SlottedState
-from models.trajectory import TrajectoryError, quintic_coefficients
+from models.mechanisms.slotted_five_bar import SlottedFiveBar, SlottedState
+from models.planning.trajectory import TrajectoryError, quintic_coefficients
 
 #: θ̈ on the crossing window [rad/s²] of :func:`violating_arch` by default.
 DEFAULT_VIOLATION = 10.0
@@ -119,7 +119,7 @@ def _evaluate(coefficients: np.ndarray, tau: float):
 @dataclass
 class ArchTrajectory:
     """A validated arch through ``A3`` for ``robot``; evaluate at any time (held at rest
-    before 0 and after ``duration``). Raises :class:`models.trajectory.TrajectoryError`
+    before 0 and after ``duration``). Raises :class:`models.planning.trajectory.TrajectoryError`
     naming the value and the limit when a check fails."""
 
     robot: SlottedFiveBar

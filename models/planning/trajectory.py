@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.five_bar import FiveBar
+from models.mechanisms.five_bar import FiveBar
 
 
 @dataclass(frozen=True)

@@ -27,8 +27,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.five_bar import FiveBar
-from models.parallel_robot import proximity_blend
+from models.control.generic import proximity_blend
+from models.mechanisms.five_bar import FiveBar
 from models.scalar import sqrt, symmetric_2x2_eigen, unpack2, value_of
 
 

@@ -16,12 +16,12 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from models.computed_torque import CONTROLLER_KINDS, ControlLaw, JointGains
-from models.five_bar import FiveBar
-from models.parallel_robot import check_threshold
-from models.trajectory import Crossing, CrossingTrajectory, Leg, paper_legs
+from models.control.computed_torque import CONTROLLER_KINDS, ControlLaw, JointGains
+from models.control.generic import check_threshold
+from models.mechanisms.five_bar import FiveBar
+from models.planning.trajectory import Crossing, CrossingTrajectory, Leg, paper_legs
 
-SCENARIO_DIRECTORY = Path(__file__).resolve().parent / "scenarios"
+SCENARIO_DIRECTORY = Path(__file__).resolve().parents[1] / "scenarios"
 PAPER_SCENARIO = SCENARIO_DIRECTORY / "paper.yaml"
 PLANT_KINDS = ("analytic", "multibody")
 KERNEL_VELOCITY_SOURCES = ("held", "desired")
@@ -37,7 +37,7 @@ _PAPER = FiveBar.paper_prototype()
 
 @dataclass
 class RobotConfig:
-    """:class:`models.five_bar.FiveBar` fields (defaults: the paper's prototype)."""
+    """:class:`models.mechanisms.five_bar.FiveBar` fields (defaults: the paper's prototype)."""
 
     base_joints: list[list[float]] = field(
         default_factory=lambda: [list(row) for row in _PAPER.base_joints])
