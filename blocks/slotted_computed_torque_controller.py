@@ -15,7 +15,8 @@ from blocks.computed_torque_controller import (
     require_finite_torque,
     saturate,
 )
-from models.mechanisms.slotted_five_bar import SlottedControlLaw, SlottedState
+from models.control.lpjts import SlottedControlLaw
+from models.mechanisms.slotted_five_bar import SlottedState
 from models.scalar import value_of
 
 _OUTPUTS = (("actuation", 2), ("demanded_actuation", 2), ("sigma_p", 1), ("sigma_s", 1),

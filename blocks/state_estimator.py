@@ -7,9 +7,12 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from models.config.scenario import KERNEL_VELOCITY_SOURCES
 from models.control.generic import check_threshold
-from models.estimation.forward_geometry import end_effector_velocity_estimate, select_branch
+from models.estimation.forward_geometry import (
+    KERNEL_VELOCITY_SOURCES,
+    end_effector_velocity_estimate,
+    select_branch,
+)
 from models.mechanisms.five_bar import FiveBar
 from models.scalar import value_of
 

@@ -54,7 +54,10 @@ from pathlib import Path
 
 import numpy as np
 
+from diagrams.closed_loop import LEG_END_TOLERANCE_M
+from diagrams.mechanisms import load_scenario_file
 from diagrams.outputs import jsonable
+from diagrams.simulation import simulate
 from models.config.campaign import (
     IDENTITY_COLUMNS,
     Campaign,
@@ -64,7 +67,7 @@ from models.config.campaign import (
     format_value,
     load_campaign,
 )
-from models.config.scenario import ScenarioError, load_scenario
+from models.config.sections import ScenarioError
 
 #: Metric columns of ``runs.csv`` after the parameter columns (units in the names; the
 #: definitions are :func:`diagrams.simulation.compute_metrics`'s). ``reason`` says why a
@@ -93,14 +96,11 @@ def run_campaign_row(run: CampaignRun) -> dict:
     ``success = False`` with the failure text. Values are plain Python scalars and
     strings, so the row pickles.
     """
-    from diagrams.simulation import LEG_END_TOLERANCE_M, simulate
-
     row = {"run_id": run.run_id, **run.parameters}
     wall_start = time.perf_counter()
     try:
-        scenario = load_scenario(data=run.scenario_yaml)
-        scenario.validate()
-        metrics = simulate(scenario).metrics
+        setup = load_scenario_file(text=run.scenario_yaml).validate()
+        metrics = simulate(setup).metrics
     except ScenarioError as error:
         row.update(_failed_metrics(f"invalid scenario: {error}"))
     except (Exception, SystemExit) as error:  # a bad run is a row, never a crash

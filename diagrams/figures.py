@@ -4,14 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from models.control.computed_torque import wrap_angle  # noqa: E402
-from models.mechanisms.five_bar import FiveBar  # noqa: E402
+from models.control.computed_torque import wrap_angle
+from models.mechanisms.five_bar import FiveBar
 
 
 def plot_cartesian_path(robot: FiveBar, log: dict, *, trajectory=None, ax=None, title=None):
@@ -75,19 +73,19 @@ def plot_time_series(log: dict, *, crossing_times=(), axes=None, title=None):
 def write_figures(result, out_dir: Path) -> list[Path]:
     """Write ``cartesian_path.png`` and ``time_series.png`` for a simulation result."""
     out_dir = Path(out_dir)
-    robot = result.scenario.five_bar()
+    robot = result.setup.robot
     paths = []
-    fig, ax = plt.subplots(figsize=(6, 5.5))
+    fig = Figure(figsize=(6, 5.5))
+    ax = fig.subplots()
     plot_cartesian_path(robot, result.log, trajectory=result.closed_loop.trajectory, ax=ax,
                         title=f"{result.scenario.name}: end-effector path (Fig. 4)")
     paths.append(out_dir / "cartesian_path.png")
     fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    fig = Figure(figsize=(7, 7.5))
+    axes = fig.subplots(3, 1, sharex=True)
     plot_time_series(result.log, crossing_times=result.metrics["crossing_times"], axes=axes,
                      title=f"{result.scenario.name} ({result.scenario.controller.kind}): "
                            "torque, σ, tracking error (Fig. 5)")
     paths.append(out_dir / "time_series.png")
     fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
     return paths

@@ -1,25 +1,29 @@
-"""The closed loop of the paper's experiment as one Drake Diagram, built from a scenario."""
+"""The closed loop of the paper's experiment as one Drake Diagram, built from a validated
+five-bar setup; its metrics and log columns."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
-from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, Multiplexer
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
 
 from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
 from blocks.five_bar_plant import FiveBarPlant
 from blocks.joint_encoder import JointEncoder
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
+from diagrams.closed_loop import ClosedLoop, ClosedLoopRun, add_loggers, common_metrics
+from diagrams.multibody_five_bar import build_multibody_five_bar
 from models.config.scenario import Scenario
-from models.planning.trajectory import CrossingTrajectory, HoldPosition
+from models.config.sections import ScenarioSetup
+
+#: The plant subsystem's name.
+PLANT_NAME = "five_bar_plant"
 
 #: Logged signals: name → (subsystem, output port).
 LOGGED_SIGNALS = {
-    "joint_state": ("five_bar_plant", "joint_state"),
-    "end_effector_state": ("five_bar_plant", "end_effector_state"),
-    "assembly_mode": ("five_bar_plant", "assembly_mode"),
+    "joint_state": (PLANT_NAME, "joint_state"),
+    "end_effector_state": (PLANT_NAME, "end_effector_state"),
+    "assembly_mode": (PLANT_NAME, "assembly_mode"),
     "measured_joint_state": ("joint_encoder", "measured_joint_state"),
     "desired_state": ("trajectory_source", "desired_state"),
     "desired_acceleration": ("trajectory_source", "desired_acceleration"),
@@ -34,80 +38,78 @@ LOGGED_SIGNALS = {
     "inverse_condition": ("controller", "inverse_condition"),
 }
 
+_JOINTS = [("q11", "rad"), ("q21", "rad"), ("q11_dot", "rad/s"), ("q21_dot", "rad/s")]
+_END_EFFECTOR = [("x", "m"), ("y", "m"), ("x_dot", "m/s"), ("y_dot", "m/s")]
+#: CSV/npz columns: (column name, unit, logged signal, index in the signal's vector).
+LOG_COLUMNS = (
+    [("t", "s", "t", None)]
+    + [(n, u, "joint_state", i) for i, (n, u) in enumerate(_JOINTS)]
+    + [(n, u, "end_effector_state", i) for i, (n, u) in enumerate(_END_EFFECTOR)]
+    + [("assembly_mode", "1", "assembly_mode", 0)]
+    + [(f"measured_{n}", u, "measured_joint_state", i) for i, (n, u) in enumerate(_JOINTS)]
+    + [(f"desired_{n}", u, "desired_state", i) for i, (n, u) in enumerate(_JOINTS)]
+    + [(f"desired_{n}", "rad/s^2", "desired_acceleration", i)
+       for i, n in enumerate(["q11_ddot", "q21_ddot"])]
+    + [(f"desired_{n}", u, "desired_end_effector_state", i)
+       for i, (n, u) in enumerate(_END_EFFECTOR)]
+    + [("planned_assembly_mode", "1", "planned_assembly_mode", 0)]
+    + [(f"estimated_{n}", u, "estimated_end_effector_state", i)
+       for i, (n, u) in enumerate(_END_EFFECTOR)]
+    + [("estimated_assembly_mode", "1", "estimated_assembly_mode", 0)]
+    + [("tau11", "N*m", "actuation", 0), ("tau21", "N*m", "actuation", 1),
+       ("demanded_tau11", "N*m", "demanded_actuation", 0),
+       ("demanded_tau21", "N*m", "demanded_actuation", 1),
+       ("sigma", "1", "sigma", 0), ("sigma_s", "1", "sigma_s", 0),
+       ("inverse_condition", "1", "inverse_condition", 0)]
+)
 
-@dataclass
-class FiveBarClosedLoop:
-    """A built closed loop: the Diagram, its named subsystems and loggers."""
 
-    diagram: Diagram
-    scenario: Scenario
-    trajectory: CrossingTrajectory | HoldPosition
-    subsystems: dict = field(default_factory=dict)
-    loggers: dict = field(default_factory=dict)
-
-    def subsystem(self, name: str):
-        return self.diagram.GetSubsystemByName(name)
-
-
-def build_five_bar_diagram(scenario: Scenario, *, trajectory=None, log_period=None,
-                           plant=None, log_signals: bool = True,
-                           robot=None) -> FiveBarClosedLoop:
+def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
+                           log_signals: bool = True, log_period: float | None = None
+                           ) -> ClosedLoop:
     """Wire trajectory source → controller → plant → encoder → estimator → controller.
 
-    ``trajectory`` defaults to the scenario's plan (validated); a
-    :class:`models.planning.trajectory.HoldPosition` regulates at a point. ``log_period`` [s]
-    defaults to the control period (1 ms when continuous). ``plant`` overrides the
-    plant system (it must have the ports of :class:`blocks.five_bar_plant.FiveBarPlant`);
-    by default the scenario's ``simulation.plant`` chooses. ``log_signals=False`` leaves
-    the loggers out (analysis). ``robot`` overrides the scenario's robot (plant and
-    estimator; the controller's model is ``robot`` scaled by the scenario's model_scale).
+    ``setup``: a validated setup (:meth:`models.config.scenario.Scenario.validate`); a
+    :class:`Scenario` is validated here. ``plant`` overrides the plant system (it must
+    have the ports of :class:`blocks.five_bar_plant.FiveBarPlant`); by default
+    ``simulation.plant`` chooses. ``log_signals=False`` leaves the loggers out
+    (analysis). ``log_period`` [s] defaults to the control period (1 ms when continuous).
 
     Subsystem names: ``trajectory_source``, ``five_bar_plant``, ``joint_encoder``,
-    ``state_estimator``, ``controller``, and ``log_multiplexer`` with ``signal_log`` logging
-    every entry of :data:`LOGGED_SIGNALS` (see :func:`add_loggers`).
+    ``state_estimator``, ``controller``, and ``log_multiplexer`` with ``signal_log``
+    logging every entry of :data:`LOGGED_SIGNALS`.
     """
-    trajectory = trajectory if trajectory is not None else scenario.validate()
-    robot = robot or scenario.five_bar()
-    controller_config = scenario.controller
-    period = controller_config.period
+    if isinstance(setup, Scenario):
+        setup = setup.validate()
+    scenario, robot, trajectory = setup.scenario, setup.robot, setup.trajectory
+    period = setup.period
     start = trajectory.position(0.0)
     builder = DiagramBuilder()
-    subsystems = {}
-
-    def add(system, name):
-        system.set_name(name)
-        subsystems[name] = builder.AddSystem(system)
-        return subsystems[name]
-
-    source = add(FiveBarTrajectorySource(trajectory=trajectory), "trajectory_source")
-    if plant is None:
-        plant = _make_plant(scenario, robot, start)
-    plant = add(plant, "five_bar_plant")
+    source = builder.AddNamedSystem("trajectory_source",
+                                    FiveBarTrajectorySource(trajectory=trajectory))
+    plant = builder.AddNamedSystem(PLANT_NAME, plant if plant is not None
+                                   else _make_plant(setup, start))
     q_start = robot.inverse_geometry(start)
-    encoder = add(JointEncoder(period=period,
-                               counts_per_revolution=scenario.sensors.encoder_counts_per_revolution,
-                               delay_samples=scenario.sensors.delay_samples,
-                               initial_joint_state=(*q_start, 0.0, 0.0)), "joint_encoder")
-    estimator = add(FiveBarStateEstimator(robot=robot, period=period,
-                                          initial_assembly_mode=trajectory.initial_assembly_mode,
-                                          initial_end_effector_position=start,
-                                          epsilon=controller_config.epsilon,
-                                          kernel_velocity=scenario.estimator.kernel_velocity,
-                                          ambiguity_distance=scenario.estimator.ambiguity_distance,
-                                          max_anchor_age=scenario.estimator.max_anchor_age),
-                    "state_estimator")
-    controller = add(SingularityRobustComputedTorqueController(
-        law=scenario.control_law(robot), period=period,
-        torque_limit=controller_config.torque_limit), "controller")
-
+    sensors = setup.sensors
+    encoder = builder.AddNamedSystem("joint_encoder", JointEncoder(
+        period=period, counts_per_revolution=sensors.encoder_counts_per_revolution,
+        delay_samples=sensors.delay_samples, initial_joint_state=(*q_start, 0.0, 0.0)))
+    estimator_config = scenario.estimator
+    estimator = builder.AddNamedSystem("state_estimator", FiveBarStateEstimator(
+        robot=robot, period=period, initial_assembly_mode=trajectory.initial_assembly_mode,
+        initial_end_effector_position=start, epsilon=setup.controller.epsilon,
+        kernel_velocity=estimator_config.kernel_velocity,
+        ambiguity_distance=estimator_config.ambiguity_distance,
+        max_anchor_age=estimator_config.max_anchor_age))
+    controller = builder.AddNamedSystem("controller", SingularityRobustComputedTorqueController(
+        law=setup.law, period=period, torque_limit=setup.controller.torque_limit))
     connect_five_bar_loop(builder, source=source, plant=plant, encoder=encoder,
                           estimator=estimator, controller=controller)
-    loggers = add_loggers(builder, subsystems, LOGGED_SIGNALS if log_signals else {},
-                          log_period or (period if period > 0.0 else 1e-3))
+    loggers = add_loggers(builder, LOGGED_SIGNALS if log_signals else {},
+                          log_period or setup.log_period)
     diagram = builder.Build()
-    diagram.set_name(f"five_bar_closed_loop[{scenario.name}]")
-    return FiveBarClosedLoop(diagram=diagram, scenario=scenario, trajectory=trajectory,
-                             subsystems=subsystems, loggers=loggers)
+    diagram.set_name(f"five_bar_closed_loop[{setup.name}]")
+    return ClosedLoop(diagram=diagram, setup=setup, plant_name=PLANT_NAME, loggers=loggers)
 
 
 def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, controller):
@@ -128,44 +130,33 @@ def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, control
     connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
 
 
-def add_loggers(builder, subsystems: dict, signals: dict, period: float) -> dict:
-    """Log each ``signal: (subsystem, port)`` of ``signals`` whose subsystem is in
-    ``subsystems`` every ``period`` [s]: the ports are gathered by a ``Multiplexer``
-    (``log_multiplexer``) into one ``VectorLogSink`` (``signal_log``); one logging event
-    per sample instead of one per signal, about 30 µs a tick cheaper at 1 kHz. Returns
-    ``{signal: (logger, start, size)}``, the slice of the logged vector each signal is;
-    :func:`logged` reads them back."""
-    ports = [(signal, subsystems[name].GetOutputPort(port))
-             for signal, (name, port) in signals.items() if name in subsystems]
-    if not ports:
-        return {}
-    multiplexer = builder.AddSystem(Multiplexer([port.size() for _, port in ports]))
-    multiplexer.set_name("log_multiplexer")
-    for index, (_, port) in enumerate(ports):
-        builder.Connect(port, multiplexer.get_input_port(index))
-    logger = LogVectorOutput(multiplexer.get_output_port(), builder, period)
-    logger.set_name("signal_log")
-    layout, start = {}, 0
-    for signal, port in ports:
-        layout[signal] = (logger, start, port.size())
-        start += port.size()
-    return layout
+def _make_plant(setup: ScenarioSetup, start):
+    simulation = setup.simulation
+    if simulation.plant == "multibody":
+        return build_multibody_five_bar(robot=setup.robot, initial_end_effector_position=start,
+                                        time_step=simulation.plant_time_step())
+    return FiveBarPlant(robot=setup.robot, initial_end_effector_position=start,
+                        type1_margin=simulation.plant_type1_margin())
 
 
-def _make_plant(scenario: Scenario, robot, start):
-    if scenario.simulation.plant == "multibody":
-        from diagrams.multibody_five_bar import build_multibody_five_bar
-
-        return build_multibody_five_bar(robot=robot, initial_end_effector_position=start)
-    return FiveBarPlant(robot=robot, initial_end_effector_position=start,
-                        type1_margin=scenario.simulation.type1_margin)
-
-
-def logged(closed_loop: FiveBarClosedLoop, context) -> dict:
-    """The logs as arrays: ``{"t": (n,), signal: (n, size)}`` (rows are samples)."""
-    data = {}
-    for signal, (logger, start, size) in closed_loop.loggers.items():
-        log = logger.FindLog(context)
-        data.setdefault("t", log.sample_times().copy())
-        data[signal] = log.data()[start:start + size].T.copy()
-    return data
+def five_bar_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> dict:
+    """The metrics of ``metrics.json`` for the five-bar (:func:`common_metrics`):
+    crossings are the sign changes of the true ``det A``, each within its window's half
+    width of the planned sign change; the assembly-mode estimate is compared where
+    ``1/κ(A) > 0.02`` (on the locus both modes are the same point)."""
+    setup = closed_loop.setup
+    robot, trajectory = setup.robot, setup.trajectory
+    n = len(log["t"])
+    x = log["end_effector_state"][:, :2]
+    det_a = np.array([robot.det_A(p) for p in x]) if n else np.zeros(0)
+    crossings = getattr(trajectory, "crossings", [])
+    planned = [(c.sign_change_time, 0.5 * (c.window[1] - c.window[0])) for c in crossings]
+    leg_ends = [(t_end, leg.end) for (_, t_end), leg in zip(
+        getattr(trajectory, "leg_times", []), getattr(trajectory, "legs", []), strict=False)]
+    duration = trajectory.duration
+    final_target = trajectory.position(run.simulated_time if np.isinf(duration) else duration)
+    inverse_condition = log["inverse_condition"][:, 0]
+    return common_metrics(
+        closed_loop, log, run, crossing_signal=det_a, planned_crossings=planned,
+        leg_ends=leg_ends, final_target=final_target, friction_model=setup.controller_model,
+        clear_of_singularity=np.isfinite(inverse_condition) & (inverse_condition > 0.02))

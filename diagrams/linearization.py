@@ -28,7 +28,8 @@ from blocks.computed_torque_controller import SingularityRobustComputedTorqueCon
 from blocks.five_bar_plant import FiveBarPlant
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
-from diagrams.five_bar_diagram import FiveBarClosedLoop, build_five_bar_diagram
+from diagrams.closed_loop import ClosedLoop
+from diagrams.five_bar_diagram import build_five_bar_diagram
 from models.config.scenario import Scenario
 from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import HoldPosition
@@ -46,6 +47,7 @@ def analysis_scenario(scenario: Scenario | None = None) -> Scenario:
     analysis.controller.period = 0.0
     analysis.sensors.encoder_counts_per_revolution = 0
     analysis.sensors.delay_samples = 0
+    analysis.check()
     return analysis
 
 
@@ -69,7 +71,7 @@ class ClosedLoopLinearization:
     inverse_condition: float
     sigma: float
     sigma_s: float
-    closed_loop: FiveBarClosedLoop
+    closed_loop: ClosedLoop
 
 
 def linearize_closed_loop(point, *, scenario: Scenario | None = None,
@@ -82,12 +84,11 @@ def linearize_closed_loop(point, *, scenario: Scenario | None = None,
     controller does not cancel, since it compensates friction on the desired velocity).
     """
     scenario = analysis_scenario(scenario)
-    robot = scenario.five_bar()
+    robot = scenario.robot.to_five_bar()
     if not with_friction:
         robot = frictionless(robot)
-    hold = HoldPosition(robot, point)
-    closed_loop = build_five_bar_diagram(scenario, trajectory=hold, log_signals=False,
-                                         robot=robot)
+    closed_loop = build_five_bar_diagram(scenario.setup_for(robot, HoldPosition(robot, point)),
+                                         log_signals=False)
     diagram = closed_loop.diagram
     context = diagram.CreateDefaultContext()
     linear = Linearize(diagram, context, input_port_index=InputPortSelection.kNoInput,
@@ -146,7 +147,7 @@ def sampled_closed_loop(point, *, scenario: Scenario | None = None,
     if not period > 0.0:
         raise ValueError(f"the sampled loop needs a period > 0 s, got {period}")
     analysis = analysis_scenario(base)
-    robot = frictionless(analysis.five_bar())
+    robot = frictionless(analysis.robot.to_five_bar())
     plant = linearize_plant(point, robot=robot)
     discrete_plant = DiscreteTimeApproximation(plant, period)
     gain = _controller_gain(point, analysis, robot)
@@ -168,7 +169,7 @@ def _controller_gain(point, scenario: Scenario, robot: FiveBar) -> np.ndarray:
         epsilon=scenario.controller.epsilon))
     estimator.set_name("state_estimator")
     controller = builder.AddSystem(SingularityRobustComputedTorqueController(
-        law=scenario.control_law(robot), period=0.0))
+        law=scenario.setup_for(robot, hold).law, period=0.0))
     controller.set_name("controller")
     builder.ExportInput(estimator.GetInputPort("measured_joint_state"), "measured_joint_state")
     builder.Connect(source.GetOutputPort("desired_end_effector_state"),

@@ -235,3 +235,12 @@ def _frame_configuration(robot: FiveBar, frame_x, frame_q, k: int, frame_times):
     except ValueError as error:
         raise ValueError(f"end_effector_positions at t = {frame_times[k]:.4g} s: {error}") \
             from None
+
+
+def write_run_replay(result, path: Path) -> Path:
+    """The Meshcat recording of a five-bar run (``replay.html``), from its log."""
+    log = result.log
+    return write_replay_html(robot=result.setup.robot, times=log["t"],
+                             end_effector_positions=log["end_effector_state"][:, :2],
+                             desired_positions=log["desired_end_effector_state"][:, :2],
+                             path=path)

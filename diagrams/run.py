@@ -8,10 +8,11 @@ Writes ``metrics.json``, ``log.npz``, ``log.csv``, ``cartesian_path.png``,
 with status 0 on success, 1 when the run did not succeed (diverged or missed a crossing),
 2 when the scenario is invalid (nothing simulated).
 
-A file whose top-level ``mechanism`` is ``slotted_five_bar`` (e.g.
-``models/scenarios/lpjts_arch.yaml``) is the LPJTS case
-(:mod:`models.config.slotted_scenario`): crossings are the sign changes of ρ, the figures are
-``arch_path.png`` and ``time_series.png``, and there is no ``replay.html``.
+The file's top-level ``mechanism`` (default ``five_bar``) selects the schema, builder,
+metrics and figures through the registry (:mod:`diagrams.mechanisms`). The slotted
+five-bar (``mechanism: slotted_five_bar``, e.g. ``models/scenarios/lpjts_arch.yaml``) is
+the LPJTS case: crossings are the sign changes of ρ, the figures are ``arch_path.png`` and
+``time_series.png``, and there is no ``replay.html``.
 """
 
 from __future__ import annotations
@@ -20,7 +21,11 @@ import argparse
 import sys
 from pathlib import Path
 
-from models.config.scenario import PAPER_SCENARIO, ScenarioError, load_scenario
+from diagrams.mechanisms import load_scenario_file, mechanism_of
+from diagrams.outputs import write_outputs
+from diagrams.simulation import simulate
+from models.config.scenario import PAPER_SCENARIO
+from models.config.sections import ScenarioError
 
 SUMMARY_KEYS = (
     ("success", "", "{}"), ("crossings", "", "{}"), ("crossing_times", "s", "{}"),
@@ -71,51 +76,14 @@ def main(argv=None) -> int:
 
 def run_scenario_file(path: Path, out_dir: Path, *, figures: bool = True,
                       replay: bool = True):
-    """Load, validate, simulate and write one scenario file; returns (result, paths).
-    The file's top-level ``mechanism`` (default ``five_bar``) selects the schema."""
-    from diagrams.outputs import write_outputs
-    from diagrams.simulation import simulate
-    from models.config.slotted_scenario import MECHANISM as SLOTTED
-    from models.config.slotted_scenario import scenario_mechanism
-
-
-    mechanism = scenario_mechanism(path)
-    if mechanism == SLOTTED:
-        return _run_slotted_scenario_file(path, out_dir, figures=figures, replay=replay)
-    if mechanism != "five_bar":
-        raise ScenarioError(f"{path}: mechanism = {mechanism!r} is not one of "
-                            f"('five_bar', {SLOTTED!r})")
-    scenario = load_scenario(path)
-    scenario.validate()
-    result = simulate(scenario)
-    paths = write_outputs(result, out_dir, figures=figures)
-    if replay:
-        paths["replay"] = write_run_replay(result, Path(out_dir) / "replay.html")
+    """Load (one read, one parse), validate (once), simulate and write one scenario file;
+    returns (result, paths)."""
+    setup = load_scenario_file(path).validate()
+    result = simulate(setup)
+    if replay and mechanism_of(setup).write_replay is None:
+        print(f"replay.html skipped: the {setup.mechanism} mechanism has no Meshcat scene")
+    paths = write_outputs(result, out_dir, figures=figures, replay=replay)
     return result, paths
-
-
-def _run_slotted_scenario_file(path: Path, out_dir: Path, *, figures: bool, replay: bool):
-    from diagrams.slotted_five_bar_diagram import simulate_slotted, write_slotted_outputs
-    from models.config.slotted_scenario import load_slotted_scenario
-
-    scenario = load_slotted_scenario(path)
-    scenario.validate()
-    result = simulate_slotted(scenario)
-    paths = write_slotted_outputs(result, out_dir, figures=figures)
-    if replay:
-        print("replay.html skipped: the Meshcat replay draws the five-bar only")
-    return result, paths
-
-
-def write_run_replay(result, path: Path) -> Path:
-    """The Meshcat recording of a run (``replay.html``)."""
-    from diagrams.replay import write_replay_html
-
-    log = result.log
-    return write_replay_html(robot=result.scenario.five_bar(), times=log["t"],
-                             end_effector_positions=log["end_effector_state"][:, :2],
-                             desired_positions=log["desired_end_effector_state"][:, :2],
-                             path=path)
 
 
 if __name__ == "__main__":

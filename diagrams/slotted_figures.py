@@ -5,13 +5,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from models.mechanisms.slotted_five_bar import SlottedFiveBar  # noqa: E402
+from models.mechanisms.slotted_five_bar import SlottedFiveBar
 
 
 def plot_mechanism(robot: SlottedFiveBar, passive, *, ax, color="0.3", label=None):
@@ -121,20 +119,20 @@ def write_slotted_figures(result, out_dir: Path) -> list[Path]:
     """Write ``arch_path.png`` and ``time_series.png`` for a slotted five-bar result."""
     out_dir = Path(out_dir)
     scenario = result.scenario
-    robot = scenario.slotted_five_bar()
+    robot = result.setup.robot
     paths = []
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5))
+    fig = Figure(figsize=(11, 5))
+    axes = fig.subplots(1, 2)
     plot_arch_path(robot, result.log, trajectory=result.closed_loop.trajectory, axes=axes,
                    title=f"{scenario.name}: slotted five-bar and arch")
     paths.append(out_dir / "arch_path.png")
     fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    fig, axes = plt.subplots(4, 1, figsize=(7, 9.5), sharex=True)
+    fig = Figure(figsize=(7, 9.5))
+    axes = fig.subplots(4, 1, sharex=True)
     plot_slotted_time_series(
         result.log, crossing_times=result.metrics["crossing_times"], axes=axes,
         title=f"{scenario.name} ({scenario.controller.kind}, projection "
               f"{scenario.controller.projection})")
     paths.append(out_dir / "time_series.png")
     fig.savefig(paths[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
     return paths

@@ -35,5 +35,5 @@ def test_readme_scenario_example_is_a_valid_scenario():
 
     text = README.read_text()
     example = re.findall(r"```yaml\n(.*?)```", text, flags=re.S)[0]
-    trajectory = load_scenario(data=example).validate()
+    trajectory = load_scenario(data=example).validate().trajectory
     assert len(trajectory.crossing_times) == 1

@@ -1,12 +1,15 @@
-"""Scenario schema: what one simulation of the five-bar is made of, loadable from YAML.
+"""The five-bar's scenario schema: what one simulation of the paper's robot is made of.
 
-Dataclasses read by ``pydrake.common.yaml.yaml_load_typed`` (unknown keys are refused),
-as Drake's ``examples/hardware_sim``. Every field has the paper's value as default, so
-``Scenario()`` is the paper's experiment and a YAML file only states what differs.
-The shipped default is ``models/scenarios/paper.yaml``.
+Dataclasses read from YAML by :mod:`models.config.loading` (unknown keys and wrong types
+are refused, naming the key), as Drake's ``examples/hardware_sim`` schemas. Every field
+has the paper's value as default, so ``Scenario()`` is the paper's experiment and a YAML
+file only states what differs. The shipped default is ``models/scenarios/paper.yaml``.
+The controller, sensor and simulation sections extend the shared ones of
+:mod:`models.config.sections`.
 
 :meth:`Scenario.validate` checks every value (the message names the key, the value and
-the limit) and plans the trajectory, before anything is simulated.
+the limit), plans the trajectory and returns the frozen
+:class:`~models.config.sections.ScenarioSetup`, before anything is simulated.
 """
 
 
@@ -14,22 +17,35 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.common.yaml import yaml_dump_typed
 
+from models.config.loading import parse_yaml_mapping, read_yaml_mapping, typed_from_data
+from models.config.sections import (
+    ControllerSection,
+    ScenarioError,
+    ScenarioSetup,
+    SensorSection,
+    SimulationSection,
+    check_blend_threshold,
+    check_choice,
+    check_integer,
+    check_nonnegative,
+    check_positive,
+    check_range,
+    check_vector,
+)
 from models.control.computed_torque import CONTROLLER_KINDS, ControlLaw, JointGains
-from models.control.generic import check_threshold
+from models.estimation.forward_geometry import KERNEL_VELOCITY_SOURCES
 from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import Crossing, CrossingTrajectory, Leg, paper_legs
 
+MECHANISM = "five_bar"
 SCENARIO_DIRECTORY = Path(__file__).resolve().parents[1] / "scenarios"
 PAPER_SCENARIO = SCENARIO_DIRECTORY / "paper.yaml"
 PLANT_KINDS = ("analytic", "multibody")
-KERNEL_VELOCITY_SOURCES = ("held", "desired")
-INTEGRATORS = ("runge_kutta3", "runge_kutta5", "radau3", "implicit_euler")
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be simulated; raised before the simulation starts."""
+#: Longest leg a scenario may plan [s] (the planner samples each leg finely).
+MAX_LEG_DURATION = 600.0
+MAX_LEGS = 100
 
 
 _PAPER = FiveBar.paper_prototype()
@@ -52,15 +68,35 @@ class RobotConfig:
     friction_smoothing_velocity: float = _PAPER.friction_smoothing_velocity
 
     def to_five_bar(self) -> FiveBar:
-        return FiveBar(base_joints=tuple(tuple(r) for r in self.base_joints),
-                       proximal_lengths=tuple(self.proximal_lengths),
-                       distal_lengths=tuple(self.distal_lengths),
-                       working_mode=tuple(self.working_mode),
-                       proximal_inertias=tuple(self.proximal_inertias),
-                       end_effector_mass=self.end_effector_mass,
-                       coulomb_friction=tuple(self.coulomb_friction),
-                       friction_offsets=tuple(self.friction_offsets),
-                       friction_smoothing_velocity=self.friction_smoothing_velocity)
+        """The robot, every entry checked (shape and finiteness here, physics in
+        :class:`FiveBar`)."""
+        if not isinstance(self.base_joints, list) or len(self.base_joints) != 2:
+            raise ScenarioError(f"robot.base_joints = {self.base_joints!r} must be two "
+                                "points [[x, y], [x, y]] [m]")
+        for index, point in enumerate(self.base_joints):
+            check_vector(f"robot.base_joints[{index}]", point, 2, "m")
+        for name in ("proximal_lengths", "distal_lengths", "proximal_inertias",
+                     "coulomb_friction", "friction_offsets"):
+            check_vector(f"robot.{name}", getattr(self, name), 2)
+        if not isinstance(self.working_mode, list) or len(self.working_mode) != 2 \
+                or any(w not in (1, -1) for w in self.working_mode):
+            raise ScenarioError(f"robot.working_mode = {self.working_mode!r} must be two "
+                                "signs, each +1 or -1")
+        check_positive("robot.end_effector_mass", self.end_effector_mass, "kg")
+        check_nonnegative("robot.friction_smoothing_velocity",
+                          self.friction_smoothing_velocity, "rad/s")
+        try:
+            return FiveBar(base_joints=tuple(tuple(r) for r in self.base_joints),
+                           proximal_lengths=tuple(self.proximal_lengths),
+                           distal_lengths=tuple(self.distal_lengths),
+                           working_mode=tuple(self.working_mode),
+                           proximal_inertias=tuple(self.proximal_inertias),
+                           end_effector_mass=self.end_effector_mass,
+                           coulomb_friction=tuple(self.coulomb_friction),
+                           friction_offsets=tuple(self.friction_offsets),
+                           friction_smoothing_velocity=self.friction_smoothing_velocity)
+        except ValueError as error:
+            raise ScenarioError(f"robot: {error}") from None
 
 
 @dataclass
@@ -77,11 +113,22 @@ class CrossingConfig:
     acceleration_magnitude: float | None = None
 
     def to_crossing(self, label: str) -> Crossing:
+        check_vector(f"{label}.point", self.point, 2, "m")
+        check_vector(f"{label}.velocity", self.velocity, 2, "m/s")
+        check_positive(f"{label}.half_window", self.half_window, "s")
+        if not math.isfinite(self.time):
+            raise ScenarioError(f"{label}.time = {self.time} must be finite [s]")
         if (self.acceleration is None) == (self.acceleration_magnitude is None):
             raise ScenarioError(f"{label}: give exactly one of acceleration (vector) and "
                                 "acceleration_magnitude (scalar along the admissible direction)")
-        acceleration = (self.acceleration_magnitude if self.acceleration is None
-                        else tuple(self.acceleration))
+        if self.acceleration is not None:
+            acceleration = tuple(check_vector(f"{label}.acceleration", self.acceleration, 2,
+                                              "m/s²"))
+        else:
+            if not math.isfinite(self.acceleration_magnitude):
+                raise ScenarioError(f"{label}.acceleration_magnitude = "
+                                    f"{self.acceleration_magnitude} must be finite [m/s²]")
+            acceleration = self.acceleration_magnitude
         return Crossing(point=tuple(self.point), time=self.time, half_window=self.half_window,
                         velocity=tuple(self.velocity), acceleration=acceleration)
 
@@ -108,48 +155,58 @@ def _paper_leg_configs() -> list[LegConfig]:
 
 @dataclass
 class TrajectoryConfig:
+    """Legs from rest to rest, one after the other; the planner's tolerances: the
+    acceleration's angle from the admissible direction at a crossing
+    (``criterion_tolerance_deg``, in (0, 10]), the crossing point's distance from the
+    Type 2 locus (``locus_tolerance`` [m], in (0, 5 mm]) and the Type 1 margin of the path
+    (``type1_margin``, in [0, 0.5))."""
+
     legs: list[LegConfig] = field(default_factory=_paper_leg_configs)
     criterion_tolerance_deg: float = 1.0
     locus_tolerance: float = 1e-3
     type1_margin: float = 0.05
 
+    def plan(self, robot: FiveBar) -> CrossingTrajectory:
+        """Check the legs and tolerances, then plan (:class:`CrossingTrajectory`)."""
+        check_range("trajectory.criterion_tolerance_deg", self.criterion_tolerance_deg,
+                    1e-6, 10.0, "deg")
+        check_range("trajectory.locus_tolerance", self.locus_tolerance, 1e-9, 5e-3, "m")
+        check_range("trajectory.type1_margin", self.type1_margin, 0.0, 0.49)
+        if not self.legs:
+            raise ScenarioError("trajectory.legs is empty: give at least one leg")
+        check_integer("number of trajectory.legs", len(self.legs), 1, MAX_LEGS)
+        legs = []
+        for index, leg in enumerate(self.legs):
+            label = f"trajectory.legs[{index}]"
+            check_vector(f"{label}.start", leg.start, 2, "m")
+            check_vector(f"{label}.end", leg.end, 2, "m")
+            check_range(f"{label}.duration", leg.duration, 1e-3, MAX_LEG_DURATION, "s")
+            crossing = (None if leg.crossing is None
+                        else leg.crossing.to_crossing(f"{label}.crossing"))
+            legs.append(Leg(start=tuple(leg.start), end=tuple(leg.end), duration=leg.duration,
+                            crossing=crossing))
+        try:
+            return CrossingTrajectory(robot, legs,
+                                      criterion_tolerance_deg=self.criterion_tolerance_deg,
+                                      locus_tolerance=self.locus_tolerance,
+                                      type1_margin=self.type1_margin)
+        except ValueError as error:
+            raise ScenarioError(f"trajectory: {error}") from None
+
 
 @dataclass
-class ModelScaleConfig:
-    """Multiplicative errors of the controller's model: ``Z`` per joint, ``m``, friction."""
+class ControllerConfig(ControllerSection):
+    """The five-bar's controller (:class:`models.config.sections.ControllerSection`):
+    ``kind`` robust | classical | pd; ``epsilon``/``epsilon_s``: thresholds of eqs.
+    (39)/(52), in (0, 0.5); the estimator's σ blend uses the same ``epsilon``."""
 
-    inertia: list[float] = field(default_factory=lambda: [1.0, 1.0])
-    mass: float = 1.0
-    friction: float = 1.0
-
-
-@dataclass
-class ControllerConfig:
-    """``kind``: robust | classical | pd. Gains of eq. (55): ``Kp = ω²``, ``Kd = 2ζω``.
-    ``epsilon``/``epsilon_s``: thresholds of eqs. (39)/(52), in (0, 0.5). ``period`` [s]:
-    0 = continuous time (analysis). ``torque_limit`` [N·m] saturates the output (none by
-    default). ``friction_smoothing_velocity`` [rad/s] of the feed-forward friction (None =
-    the robot's)."""
-
-    kind: str = "robust"
-    natural_frequency: float = 30.0
-    damping_ratio: float = 1.0
     epsilon: float = 0.1
     epsilon_s: float = 0.1
-    period: float = 0.001
-    model_scale: ModelScaleConfig = field(default_factory=ModelScaleConfig)
-    torque_limit: float | None = None
-    friction_smoothing_velocity: float | None = None
 
 
 @dataclass
-class SensorConfig:
-    """Encoders: ``encoder_counts_per_revolution`` (0 = ideal) quantizes ``q``; with
-    quantization the velocity is the backward difference of quantized angles over one
-    control period; ``delay_samples`` control periods of transport delay."""
-
-    encoder_counts_per_revolution: int = 0
-    delay_samples: int = 0
+class SensorConfig(SensorSection):
+    """The five-bar's encoders (:class:`models.config.sections.SensorSection`)."""
 
 
 @dataclass
@@ -165,18 +222,44 @@ class EstimatorConfig:
 
 
 @dataclass
-class SimulationConfig:
-    """``duration`` [s]; ``plant``: analytic (end-effector coordinates) or multibody;
-    integrator and its target accuracy; divergence guards stop the run (log kept)."""
+class SimulationConfig(SimulationSection):
+    """The five-bar's simulation (:class:`models.config.sections.SimulationSection`) and
+    its plant: ``plant`` analytic (end-effector coordinates, :class:`FiveBarPlant`) or
+    multibody (Drake's MultibodyPlant from SDF). Keys of one plant only, refused for the
+    other: ``type1_margin`` (analytic: stop when ``min |B_ii| / (l1 l2)`` falls below it;
+    default 0.01) and ``multibody_time_step`` [s] (multibody: the discrete plant's step;
+    default 1 ms)."""
 
-    duration: float = 1.6
     plant: str = "analytic"
-    integrator: str = "runge_kutta3"
-    accuracy: float = 1e-5
-    max_step: float = 1e-3
-    max_joint_error_rad: float = 1.0
-    max_torque_Nm: float = 1e3
-    type1_margin: float = 0.01
+    type1_margin: float | None = None
+    multibody_time_step: float | None = None
+
+    DEFAULT_TYPE1_MARGIN = 0.01
+    DEFAULT_MULTIBODY_TIME_STEP = 1e-3
+
+    def check(self):
+        super().check()
+        check_choice("simulation.plant", self.plant, PLANT_KINDS)
+        if self.plant == "multibody" and self.type1_margin is not None:
+            raise ScenarioError(f"simulation.type1_margin = {self.type1_margin} does not "
+                                "apply to simulation.plant = 'multibody' (the multibody "
+                                "plant has no Type 1 guard); remove the key")
+        if self.plant == "analytic" and self.multibody_time_step is not None:
+            raise ScenarioError(f"simulation.multibody_time_step = "
+                                f"{self.multibody_time_step} applies to simulation.plant = "
+                                "'multibody' only; remove the key")
+        if self.type1_margin is not None:
+            check_range("simulation.type1_margin", self.type1_margin, 0.0, 0.5)
+        if self.multibody_time_step is not None:
+            check_range("simulation.multibody_time_step", self.multibody_time_step, 1e-5,
+                        0.01, "s")
+
+    def plant_type1_margin(self) -> float:
+        return self.DEFAULT_TYPE1_MARGIN if self.type1_margin is None else self.type1_margin
+
+    def plant_time_step(self) -> float:
+        return (self.DEFAULT_MULTIBODY_TIME_STEP if self.multibody_time_step is None
+                else self.multibody_time_step)
 
 
 @dataclass
@@ -185,7 +268,7 @@ class Scenario:
     the slotted five-bar of the LPJTS case, have schemas of their own)."""
 
     name: str = "paper"
-    mechanism: str = "five_bar"
+    mechanism: str = MECHANISM
     robot: RobotConfig = field(default_factory=RobotConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
@@ -193,149 +276,68 @@ class Scenario:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
-    # ------------------------------------------------------------- derived objects
-    def five_bar(self) -> FiveBar:
-        try:
-            return self.robot.to_five_bar()
-        except ValueError as error:
-            raise ScenarioError(f"robot: {error}") from None
-
-    def controller_model(self, robot: FiveBar | None = None) -> FiveBar:
-        """The controller's model: ``robot`` (default the scenario's) scaled by
-        ``controller.model_scale``."""
-        scale = self.controller.model_scale
-        return (robot or self.five_bar()).with_model_scale(inertia=scale.inertia, mass=scale.mass,
-                                                friction=scale.friction)
-
-    def control_law(self, robot: FiveBar | None = None) -> ControlLaw:
+    # ------------------------------------------------------------- validation
+    def check(self):
+        """Check every value that needs no planning (the message names the key, the value
+        and the limit)."""
         c = self.controller
-        return ControlLaw(model=self.controller_model(robot), kind=c.kind,
-                          gains=JointGains.from_natural_frequency(c.natural_frequency,
-                                                                  c.damping_ratio),
-                          epsilon=c.epsilon, epsilon_s=c.epsilon_s,
-                          friction_smoothing_velocity=c.friction_smoothing_velocity)
-
-    def plan(self) -> CrossingTrajectory:
-        legs = []
-        for index, leg in enumerate(self.trajectory.legs):
-            crossing = (None if leg.crossing is None
-                        else leg.crossing.to_crossing(f"trajectory.legs[{index}].crossing"))
-            legs.append(Leg(start=tuple(leg.start), end=tuple(leg.end), duration=leg.duration,
-                            crossing=crossing))
-        t = self.trajectory
-        try:
-            return CrossingTrajectory(self.five_bar(), legs,
-                                      criterion_tolerance_deg=t.criterion_tolerance_deg,
-                                      locus_tolerance=t.locus_tolerance,
-                                      type1_margin=t.type1_margin)
-        except ValueError as error:
-            raise ScenarioError(f"trajectory: {error}") from None
-
-    def validate(self) -> CrossingTrajectory:
-        """Check every value, then plan; returns the planned trajectory."""
-        c, s, sim = self.controller, self.sensors, self.simulation
-        if self.mechanism != "five_bar":
-            raise ScenarioError(f"mechanism = {self.mechanism!r}: this schema is the five-bar's")
-        if c.kind not in CONTROLLER_KINDS:
-            raise ScenarioError(f"controller.kind = {c.kind!r} is not one of {CONTROLLER_KINDS}")
+        check_choice("mechanism", self.mechanism, (MECHANISM,))
+        if not isinstance(self.name, str) or not self.name:
+            raise ScenarioError(f"name = {self.name!r} must be a non-empty string")
+        c.check(CONTROLLER_KINDS)
         for name in ("epsilon", "epsilon_s"):
-            try:
-                check_threshold(f"controller.{name}", getattr(c, name))
-            except ValueError as error:
-                raise ScenarioError(str(error)) from None
-        check_controller_config(c)
-        if s.encoder_counts_per_revolution < 0:
-            raise ScenarioError(f"sensors.encoder_counts_per_revolution = "
-                                f"{s.encoder_counts_per_revolution} must be ≥ 0 (0 = ideal)")
-        if s.delay_samples < 0:
-            raise ScenarioError(f"sensors.delay_samples = {s.delay_samples} must be ≥ 0")
-        if c.period == 0.0 and (s.delay_samples > 0 or s.encoder_counts_per_revolution > 0):
-            raise ScenarioError("sensors: quantization and delay need a sampled controller "
-                                "(controller.period > 0)")
+            check_blend_threshold(f"controller.{name}", getattr(c, name))
+        self.sensors.check(c.period)
         e = self.estimator
-        if e.kernel_velocity not in KERNEL_VELOCITY_SOURCES:
-            raise ScenarioError(f"estimator.kernel_velocity = {e.kernel_velocity!r} is not one "
-                                f"of {KERNEL_VELOCITY_SOURCES}")
-        if not (math.isfinite(e.ambiguity_distance) and e.ambiguity_distance >= 0.0):
-            raise ScenarioError(f"estimator.ambiguity_distance = {e.ambiguity_distance} must be "
-                                "≥ 0 m")
+        check_choice("estimator.kernel_velocity", e.kernel_velocity, KERNEL_VELOCITY_SOURCES)
+        check_nonnegative("estimator.ambiguity_distance", e.ambiguity_distance, "m")
         check_positive("estimator.max_anchor_age", e.max_anchor_age, "s")
-        check_positive("simulation.duration", sim.duration, "s")
-        check_positive("simulation.accuracy", sim.accuracy, "")
-        check_positive("simulation.max_step", sim.max_step, "s")
-        check_positive("simulation.max_joint_error_rad", sim.max_joint_error_rad, "rad")
-        check_positive("simulation.max_torque_Nm", sim.max_torque_Nm, "N·m")
-        if sim.plant not in PLANT_KINDS:
-            raise ScenarioError(f"simulation.plant = {sim.plant!r} is not one of {PLANT_KINDS}")
-        if sim.integrator not in INTEGRATORS:
-            raise ScenarioError(f"simulation.integrator = {sim.integrator!r} is not one of "
-                                f"{INTEGRATORS}")
-        self.five_bar()
+        self.simulation.check()
+
+    def validate(self) -> ScenarioSetup:
+        """Check every value, then build the robot, the controller's model and law and
+        plan the trajectory, once; returns the frozen :class:`ScenarioSetup`. Raises
+        :class:`ScenarioError` naming the key, the value and the limit."""
+        self.check()
+        robot = self.robot.to_five_bar()
+        return self.setup_for(robot, self.trajectory.plan(robot))
+
+    def setup_for(self, robot: FiveBar, trajectory) -> ScenarioSetup:
+        """The setup of this checked scenario for ``robot`` and ``trajectory`` (analysis
+        uses it for a frictionless robot held at a point,
+        :class:`models.planning.trajectory.HoldPosition`): the controller's model is
+        ``robot`` scaled by ``controller.model_scale``, the law this section's."""
+        c = self.controller
+        scale = c.model_scale
+        model = robot.with_model_scale(inertia=scale.inertia, mass=scale.mass,
+                                       friction=scale.friction)
         try:
-            self.control_law()
+            law = ControlLaw(model=model, kind=c.kind,
+                             gains=JointGains.from_natural_frequency(c.natural_frequency,
+                                                                     c.damping_ratio),
+                             epsilon=c.epsilon, epsilon_s=c.epsilon_s,
+                             friction_smoothing_velocity=c.friction_smoothing_velocity)
         except ValueError as error:
             raise ScenarioError(f"controller: {error}") from None
-        return self.plan()
+        return ScenarioSetup.of(self, robot=robot, controller_model=model, law=law,
+                                trajectory=trajectory)
 
     # ------------------------------------------------------------- YAML
     def to_yaml(self) -> str:
         return yaml_dump_typed(self)
 
 
-def check_controller_config(c, extra_scales: tuple[str, ...] = ()):
-    """The checks every mechanism's controller section shares: gains, period, torque limit,
-    friction smoothing, and the positive model scales (``inertia``, ``mass``, ``friction``
-    and the ``extra_scales`` fields of ``c.model_scale``)."""
-    check_positive("controller.natural_frequency", c.natural_frequency, "rad/s")
-    check_positive("controller.damping_ratio", c.damping_ratio, "")
-    if not (math.isfinite(c.period) and c.period >= 0.0):
-        raise ScenarioError(f"controller.period = {c.period} must be ≥ 0 s (0 = continuous)")
-    if c.torque_limit is not None:
-        check_positive("controller.torque_limit", c.torque_limit, "N·m")
-    if c.friction_smoothing_velocity is not None and not c.friction_smoothing_velocity >= 0:
-        raise ScenarioError("controller.friction_smoothing_velocity = "
-                            f"{c.friction_smoothing_velocity} must be ≥ 0 rad/s")
-    scale = c.model_scale
-    if len(scale.inertia) != 2:
-        raise ScenarioError(f"controller.model_scale.inertia needs 2 entries, got "
-                            f"{scale.inertia}")
-    for name, value in (("inertia[0]", scale.inertia[0]), ("inertia[1]", scale.inertia[1]),
-                        ("mass", scale.mass), ("friction", scale.friction),
-                        *((field_name, getattr(scale, field_name)) for field_name in extra_scales)):
-        check_positive(f"controller.model_scale.{name}", value, "")
-
-
 def load_scenario(filename: str | Path | None = None, *, data: str | None = None) -> Scenario:
-    """Load a scenario from a YAML file (or text); with neither, the paper's scenario.
-
-    Keys absent from the file keep the paper's values; unknown keys are refused.
-    Raises :class:`ScenarioError` naming the file and the problem.
-    """
-    return load_typed_yaml(Scenario, filename if filename is not None or data is not None
-                           else PAPER_SCENARIO, data=data)
-
-
-def load_typed_yaml(schema, filename: str | Path | None = None, *, data: str | None = None):
-    """``yaml_load_typed`` of a file or text into ``schema`` (a scenario dataclass), every
-    loading error turned into a :class:`ScenarioError` naming the file."""
-    source = str(filename) if filename is not None else "<text>"
+    """Load a five-bar scenario from a YAML file (or text); with neither, the paper's
+    scenario. Keys absent from the file keep the paper's values; unknown keys are
+    refused. Raises :class:`ScenarioError` naming the file, the key and the problem."""
+    if filename is None and data is None:
+        filename = PAPER_SCENARIO
+    if filename is not None:
+        content, source = read_yaml_mapping(filename), str(filename)
+    else:
+        content, source = parse_yaml_mapping(data), "<text>"
     try:
-        if filename is not None:
-            if not Path(filename).is_file():
-                raise ScenarioError(f"scenario file {source} does not exist")
-            return yaml_load_typed(schema=schema, filename=str(filename))
-        return yaml_load_typed(schema=schema, data=data)
-    except ScenarioError:
-        raise
-    except (RuntimeError, ValueError, TypeError) as error:
+        return typed_from_data(Scenario, content)
+    except ScenarioError as error:
         raise ScenarioError(f"{source}: {error}") from None
-
-
-def check_positive(name: str, value, unit: str):
-    try:
-        ok = math.isfinite(float(value)) and float(value) > 0.0
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        suffix = f" [{unit}]" if unit else ""
-        raise ScenarioError(f"{name} = {value!r} must be positive{suffix}")

@@ -1,14 +1,15 @@
 """Scenario schema of the slotted five-bar (LPJTS case): one closed-loop run along an arch
 through the pivot ``A3``, loadable from YAML.
 
-Dataclasses read by ``pydrake.common.yaml.yaml_load_typed`` (unknown keys are refused), as
-:mod:`models.config.scenario` for the five-bar; ``mechanism: slotted_five_bar`` at the top of a
-file selects this schema in the CLI. Every field has a default, so ``SlottedScenario()`` is
-the respecting arch of :class:`models.planning.lpjts_trajectory.ArchSpecification` under the robust
-law. Shipped files: ``models/scenarios/lpjts_arch*.yaml``. Units: rad, m, s, N·m.
+Dataclasses read by :mod:`models.config.loading` (unknown keys and wrong types are
+refused, naming the key), as :mod:`models.config.scenario` for the five-bar, on the shared
+sections of :mod:`models.config.sections`; ``mechanism: slotted_five_bar`` at the top of
+a file selects this schema. Every field has a default, so ``SlottedScenario()`` is the
+respecting arch of :class:`models.planning.lpjts_trajectory.ArchSpecification` under the
+robust law. Shipped files: ``models/scenarios/lpjts_arch*.yaml``. Units: rad, m, s, N·m.
 
 :meth:`SlottedScenario.validate` checks every value (the message names the key, the value
-and the limit) and plans the arch, before anything is simulated.
+and the limit), plans the arch and returns the frozen setup, before anything is simulated.
 """
 
 
@@ -17,28 +18,29 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump_typed
 
-from models.config.scenario import (
-    INTEGRATORS,
-    SCENARIO_DIRECTORY,
-    RobotConfig,
+from models.config.loading import parse_yaml_mapping, read_yaml_mapping, typed_from_data
+from models.config.scenario import SCENARIO_DIRECTORY, RobotConfig
+from models.config.sections import (
+    ControllerSection,
+    ModelScaleConfig,
     ScenarioError,
-    check_controller_config,
+    ScenarioSetup,
+    SensorSection,
+    SimulationSection,
+    check_blend_threshold,
+    check_choice,
+    check_integer,
     check_positive,
-    load_typed_yaml,
+    check_range,
+    check_vector,
 )
 from models.control.computed_torque import JointGains
-from models.control.generic import check_threshold
-from models.mechanisms.slotted_five_bar import (
-    LPJTS_CONTROLLER_KINDS,
-    LPJTS_PROJECTIONS,
-    SlottedControlLaw,
-    SlottedFiveBar,
-)
+from models.control.lpjts import LPJTS_CONTROLLER_KINDS, LPJTS_PROJECTIONS, SlottedControlLaw
+from models.mechanisms.slotted_five_bar import THETA_SOURCES, SlottedFiveBar
 from models.planning.lpjts_trajectory import ArchSpecification, ArchTrajectory
 
 MECHANISM = "slotted_five_bar"
 LPJTS_SCENARIO = SCENARIO_DIRECTORY / "lpjts_arch.yaml"
-THETA_SOURCES = ("slot_encoder", "reference")
 
 _PROTOTYPE = SlottedFiveBar.issue_prototype()
 _ARCH = ArchSpecification()
@@ -78,71 +80,75 @@ class ArchConfig:
     type1_margin: float = 0.05
     type2_margin: float = 0.1
 
+    def plan(self, robot: SlottedFiveBar) -> ArchTrajectory:
+        """Check the margins, then plan the arch (:class:`ArchTrajectory`)."""
+        check_range("trajectory.type1_margin", self.type1_margin, 0.0, 0.49)
+        check_range("trajectory.type2_margin", self.type2_margin, 0.0, 0.49)
+        check_range("trajectory.duration", self.duration, 1e-3, 600.0, "s")
+        try:
+            return ArchTrajectory(robot, self.specification(), violating=self.violating,
+                                  type1_margin=self.type1_margin,
+                                  type2_margin=self.type2_margin)
+        except ValueError as error:
+            raise ScenarioError(f"trajectory: {error}") from None
+
     def specification(self) -> ArchSpecification:
         return ArchSpecification(**{name: getattr(self, name)
                                     for name in ArchSpecification.__dataclass_fields__})
 
 
 @dataclass
-class SlottedModelScaleConfig:
-    """Multiplicative errors of the controller's model: ``Z`` per joint, ``m``, friction,
-    ``I3``, ``m_s``."""
+class SlottedModelScaleConfig(ModelScaleConfig):
+    """Multiplicative errors of the controller's model: the five-bar's
+    (:class:`~models.config.sections.ModelScaleConfig`) and the guide's ``I3``, ``m_s``."""
 
-    inertia: list[float] = field(default_factory=lambda: [1.0, 1.0])
-    mass: float = 1.0
-    friction: float = 1.0
     slot_inertia: float = 1.0
     slider_mass: float = 1.0
 
 
 @dataclass
-class SlottedControllerConfig:
-    """``kind``: robust | classical. Gains of eq. (55): ``Kp = ω²``, ``Kd = 2ζω``.
-    ``epsilon_p``/``epsilon_s``: thresholds of eq. (42) and of the projection on
-    ``1/κ(Jd) = |ρ|`` **in metres** (default 5 mm). ``projection``: paper (eqs. 49-52,
-    default) | slot_share (scale only the slot's own share of the dropped wrench) | none
-    (``σ_s ≡ 1``, to show what the projection is for). ``period`` [s]: 0 = continuous time.
-    ``torque_limit`` [N·m] saturates the output (the demand is logged unsaturated)."""
+class SlottedControllerConfig(ControllerSection):
+    """The slotted five-bar's controller (:class:`~models.config.sections.ControllerSection`):
+    ``kind`` robust | classical. ``epsilon_p``/``epsilon_s``: thresholds of eq. (42) and of
+    the projection on ``1/κ(Jd) = |ρ|`` **in metres** (default 5 mm). ``projection``:
+    paper (eqs. 49-52, default) | slot_share (scale only the slot's own share of the
+    dropped wrench) | none (``σ_s ≡ 1``, to show what the projection is for)."""
 
-    kind: str = "robust"
-    natural_frequency: float = 30.0
-    damping_ratio: float = 1.0
+    model_scale: SlottedModelScaleConfig = field(default_factory=SlottedModelScaleConfig)
     epsilon_p: float = 0.005
     epsilon_s: float = 0.005
     projection: str = "paper"
-    period: float = 0.001
-    model_scale: SlottedModelScaleConfig = field(default_factory=SlottedModelScaleConfig)
-    torque_limit: float | None = None
-    friction_smoothing_velocity: float | None = None
 
 
 @dataclass
-class SlottedSensorConfig:
-    """Active encoders as :class:`models.config.scenario.SensorConfig`. ``theta_source``:
+class SlottedSensorConfig(SensorSection):
+    """Active encoders as :class:`~models.config.sections.SensorSection`. ``theta_source``:
     slot_encoder (a passive encoder on the slot pivot, default; ``slot_counts_per_revolution``
     quantizes it, 0 = ideal, and it shares ``delay_samples``) | reference (no slot encoder:
     θ from the platform estimate, from the desired θ near the pivot where it is
     unobservable); ``theta_epsilon`` [m] of that blend."""
 
-    encoder_counts_per_revolution: int = 0
-    delay_samples: int = 0
     slot_counts_per_revolution: int = 0
     theta_source: str = "slot_encoder"
     theta_epsilon: float = 0.005
 
+    def check(self, period: float):
+        super().check(period)
+        check_integer("sensors.slot_counts_per_revolution", self.slot_counts_per_revolution,
+                      0, self.MAX_COUNTS)
+        if period == 0.0 and self.slot_counts_per_revolution > 0:
+            raise ScenarioError("sensors: quantization and delay need a sampled controller "
+                                "(controller.period > 0)")
+        check_choice("sensors.theta_source", self.theta_source, THETA_SOURCES)
+        check_blend_threshold("sensors.theta_epsilon [m]", self.theta_epsilon)
+
 
 @dataclass
-class SlottedSimulationConfig:
-    """``duration`` [s] (default: the arch and 0.2 s of rest); integrator and its target
-    accuracy; divergence guards stop the run (log kept). Same keys as
-    :class:`models.config.scenario.SimulationConfig` where they mean the same."""
+class SlottedSimulationConfig(SimulationSection):
+    """The shared simulation section (:class:`~models.config.sections.SimulationSection`);
+    default ``duration``: the arch and 0.2 s of rest."""
 
     duration: float = 0.8
-    integrator: str = "runge_kutta3"
-    accuracy: float = 1e-5
-    max_step: float = 1e-3
-    max_joint_error_rad: float = 1.0
-    max_torque_Nm: float = 1e3
 
 
 @dataclass
@@ -157,110 +163,54 @@ class SlottedScenario:
     sensors: SlottedSensorConfig = field(default_factory=SlottedSensorConfig)
     simulation: SlottedSimulationConfig = field(default_factory=SlottedSimulationConfig)
 
-    # ------------------------------------------------------------- derived objects
-    def slotted_five_bar(self) -> SlottedFiveBar:
-        r = self.robot
-        try:
-            return SlottedFiveBar(five_bar=r.five_bar.to_five_bar(), pivot=tuple(r.pivot),
-                                  slot_inertia=r.slot_inertia, slider_mass=r.slider_mass)
-        except ValueError as error:
-            raise ScenarioError(f"robot: {error}") from None
-
-    def five_bar(self):
-        """The five-bar alone (:class:`models.mechanisms.five_bar.FiveBar`)."""
-        return self.slotted_five_bar().five_bar
-
-    def controller_model(self, robot: SlottedFiveBar | None = None) -> SlottedFiveBar:
-        """The controller's model: ``robot`` (default the scenario's) scaled by
-        ``controller.model_scale``."""
-        s = self.controller.model_scale
-        return (robot or self.slotted_five_bar()).with_model_scale(
-            inertia=s.inertia, mass=s.mass, friction=s.friction, slot_inertia=s.slot_inertia,
-            slider_mass=s.slider_mass)
-
-    def control_law(self, robot: SlottedFiveBar | None = None) -> SlottedControlLaw:
-        c = self.controller
-        return SlottedControlLaw(
-            model=self.controller_model(robot), kind=c.kind,
-            gains=JointGains.from_natural_frequency(c.natural_frequency, c.damping_ratio),
-            epsilon_p=c.epsilon_p, epsilon_s=c.epsilon_s, projection=c.projection,
-            friction_smoothing_velocity=c.friction_smoothing_velocity)
-
-    def plan(self) -> ArchTrajectory:
-        t = self.trajectory
-        try:
-            return ArchTrajectory(self.slotted_five_bar(), t.specification(),
-                                  violating=t.violating, type1_margin=t.type1_margin,
-                                  type2_margin=t.type2_margin)
-        except ValueError as error:
-            raise ScenarioError(f"trajectory: {error}") from None
-
-    def validate(self) -> ArchTrajectory:
-        """Check every value, then plan; returns the planned arch."""
-        c, s, sim = self.controller, self.sensors, self.simulation
-        if self.mechanism != MECHANISM:
-            raise ScenarioError(f"mechanism = {self.mechanism!r}: this schema is the "
-                                f"{MECHANISM!r}'s")
-        if c.kind not in LPJTS_CONTROLLER_KINDS:
-            raise ScenarioError(f"controller.kind = {c.kind!r} is not one of "
-                                f"{LPJTS_CONTROLLER_KINDS}")
-        if c.projection not in LPJTS_PROJECTIONS:
-            raise ScenarioError(f"controller.projection = {c.projection!r} is not one of "
-                                f"{LPJTS_PROJECTIONS}")
+    # ------------------------------------------------------------- validation
+    def validate(self) -> ScenarioSetup:
+        """Check every value, build the mechanism, the controller's model and law, plan
+        the arch, once; returns the frozen :class:`ScenarioSetup`."""
+        c, r = self.controller, self.robot
+        check_choice("mechanism", self.mechanism, (MECHANISM,))
+        if not isinstance(self.name, str) or not self.name:
+            raise ScenarioError(f"name = {self.name!r} must be a non-empty string")
+        c.check(LPJTS_CONTROLLER_KINDS)
+        check_choice("controller.projection", c.projection, LPJTS_PROJECTIONS)
         if c.kind == "classical" and c.projection != "paper":
             raise ScenarioError(f"controller.projection = {c.projection!r} applies to the "
                                 "robust law only (the classical law never projects)")
         for name in ("epsilon_p", "epsilon_s"):
-            _threshold(f"controller.{name}", getattr(c, name))
-        check_controller_config(c, extra_scales=("slot_inertia", "slider_mass"))
-        if s.encoder_counts_per_revolution < 0:
-            raise ScenarioError(f"sensors.encoder_counts_per_revolution = "
-                                f"{s.encoder_counts_per_revolution} must be ≥ 0 (0 = ideal)")
-        if s.slot_counts_per_revolution < 0:
-            raise ScenarioError(f"sensors.slot_counts_per_revolution = "
-                                f"{s.slot_counts_per_revolution} must be ≥ 0 (0 = ideal)")
-        if s.delay_samples < 0:
-            raise ScenarioError(f"sensors.delay_samples = {s.delay_samples} must be ≥ 0")
-        if c.period == 0.0 and (s.delay_samples > 0 or s.encoder_counts_per_revolution > 0
-                                or s.slot_counts_per_revolution > 0):
-            raise ScenarioError("sensors: quantization and delay need a sampled controller "
-                                "(controller.period > 0)")
-        if s.theta_source not in THETA_SOURCES:
-            raise ScenarioError(f"sensors.theta_source = {s.theta_source!r} is not one of "
-                                f"{THETA_SOURCES}")
-        _threshold("sensors.theta_epsilon", s.theta_epsilon)
-        check_positive("simulation.duration", sim.duration, "s")
-        check_positive("simulation.accuracy", sim.accuracy, "")
-        check_positive("simulation.max_step", sim.max_step, "s")
-        check_positive("simulation.max_joint_error_rad", sim.max_joint_error_rad, "rad")
-        check_positive("simulation.max_torque_Nm", sim.max_torque_Nm, "N·m")
-        if sim.integrator not in INTEGRATORS:
-            raise ScenarioError(f"simulation.integrator = {sim.integrator!r} is not one of "
-                                f"{INTEGRATORS}")
-        if len(self.robot.pivot) != 2:
-            raise ScenarioError(f"robot.pivot needs 2 entries [m], got {self.robot.pivot}")
-        check_positive("robot.slot_inertia", self.robot.slot_inertia, "kg·m²")
-        self.slotted_five_bar()
+            check_blend_threshold(f"controller.{name} [m]", getattr(c, name))
+        self.sensors.check(c.period)
+        self.simulation.check()
+        check_vector("robot.pivot", r.pivot, 2, "m")
+        check_positive("robot.slot_inertia", r.slot_inertia, "kg·m²")
+        check_positive("robot.slider_mass", r.slider_mass, "kg")
+        five_bar = r.five_bar.to_five_bar()
         try:
-            self.control_law()
+            robot = SlottedFiveBar(five_bar=five_bar, pivot=tuple(r.pivot),
+                                   slot_inertia=r.slot_inertia, slider_mass=r.slider_mass)
+        except ValueError as error:
+            raise ScenarioError(f"robot: {error}") from None
+        s = c.model_scale
+        model = robot.with_model_scale(inertia=s.inertia, mass=s.mass, friction=s.friction,
+                                       slot_inertia=s.slot_inertia, slider_mass=s.slider_mass)
+        try:
+            law = SlottedControlLaw(
+                model=model, kind=c.kind,
+                gains=JointGains.from_natural_frequency(c.natural_frequency, c.damping_ratio),
+                epsilon_p=c.epsilon_p, epsilon_s=c.epsilon_s, projection=c.projection,
+                friction_smoothing_velocity=c.friction_smoothing_velocity)
         except ValueError as error:
             raise ScenarioError(f"controller: {error}") from None
-        arch = self.plan()
-        if sim.duration < arch.duration:
-            raise ScenarioError(f"simulation.duration = {sim.duration} s is shorter than the "
-                                f"arch (trajectory.duration = {arch.duration} s)")
-        return arch
+        arch = self.trajectory.plan(robot)
+        if self.simulation.duration < arch.duration:
+            raise ScenarioError(f"simulation.duration = {self.simulation.duration} s is "
+                                f"shorter than the arch (trajectory.duration = "
+                                f"{arch.duration} s)")
+        return ScenarioSetup.of(self, robot=robot, controller_model=model, law=law,
+                                trajectory=arch)
 
     # ------------------------------------------------------------- YAML
     def to_yaml(self) -> str:
         return yaml_dump_typed(self)
-
-
-def _threshold(name: str, value):
-    try:
-        check_threshold(f"{name} [m]", value)
-    except (TypeError, ValueError) as error:
-        raise ScenarioError(str(error)) from None
 
 
 def load_slotted_scenario(filename: str | Path | None = None, *,
@@ -268,32 +218,14 @@ def load_slotted_scenario(filename: str | Path | None = None, *,
     """Load a slotted five-bar scenario from a YAML file (or text); with neither, the
     shipped respecting arch (``models/scenarios/lpjts_arch.yaml``). Keys absent from the
     file keep their defaults; unknown keys are refused. Raises :class:`ScenarioError`
-    naming the file and the problem."""
-    return load_typed_yaml(SlottedScenario, filename if filename is not None or data is not None
-                           else LPJTS_SCENARIO, data=data)
-
-
-def scenario_mechanism(filename: str | Path | None = None, *, data: str | None = None) -> str:
-    """The top-level ``mechanism`` key of a scenario file (``five_bar`` when absent), read
-    without a schema so the CLI can pick one. Raises :class:`ScenarioError` for a missing
-    or unreadable file."""
-    from pydrake.common.yaml import yaml_load
-
-    source = str(filename) if filename is not None else "<text>"
+    naming the file, the key and the problem."""
+    if filename is None and data is None:
+        filename = LPJTS_SCENARIO
+    if filename is not None:
+        content, source = read_yaml_mapping(filename), str(filename)
+    else:
+        content, source = parse_yaml_mapping(data), "<text>"
     try:
-        if filename is not None:
-            if not Path(filename).is_file():
-                raise ScenarioError(f"scenario file {source} does not exist")
-            content = yaml_load(filename=str(filename))
-        else:
-            content = yaml_load(data=data)
-    except ScenarioError:
-        raise
-    except (RuntimeError, ValueError, TypeError) as error:
+        return typed_from_data(SlottedScenario, content)
+    except ScenarioError as error:
         raise ScenarioError(f"{source}: {error}") from None
-    if not isinstance(content, dict):
-        return "five_bar"
-    mechanism = content.get("mechanism", "five_bar")
-    if not isinstance(mechanism, str):
-        raise ScenarioError(f"{source}: mechanism = {mechanism!r} must be a string")
-    return mechanism

@@ -31,6 +31,10 @@ from models.control.generic import proximity_blend
 from models.mechanisms.five_bar import FiveBar
 from models.scalar import sqrt, symmetric_2x2_eigen, unpack2, value_of
 
+#: Where the velocity component along ``ker A`` comes from near the locus: ``held`` (the
+#: previous estimate's) or ``desired`` (the reference's, paper §3.4).
+KERNEL_VELOCITY_SOURCES = ("held", "desired")
+
 
 class BranchChoice(NamedTuple):
     """The forward-geometry solution chosen by :func:`select_branch`.

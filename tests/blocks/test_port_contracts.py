@@ -16,8 +16,9 @@ from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
 from models.control.computed_torque import ControlLaw
+from models.control.lpjts import SlottedControlLaw
 from models.mechanisms.five_bar import FiveBar
-from models.mechanisms.slotted_five_bar import SlottedControlLaw, SlottedFiveBar
+from models.mechanisms.slotted_five_bar import SlottedFiveBar
 from models.planning.lpjts_trajectory import ArchTrajectory
 from models.planning.trajectory import paper_trajectory
 

@@ -16,7 +16,8 @@ from blocks.slotted_computed_torque_controller import SlottedComputedTorqueContr
 from blocks.slotted_five_bar_plant import SlottedFiveBarPlant
 from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
 from models.control.computed_torque import JointGains
-from models.mechanisms.slotted_five_bar import LPJTS_PROJECTIONS, SlottedControlLaw, SlottedFiveBar
+from models.control.lpjts import LPJTS_PROJECTIONS, SlottedControlLaw
+from models.mechanisms.slotted_five_bar import SlottedFiveBar
 from models.planning.lpjts_trajectory import ArchTrajectory, violating_arch
 
 ROBOT = SlottedFiveBar.issue_prototype()

@@ -15,6 +15,7 @@ from diagrams.linearization import (
     sampled_closed_loop,
 )
 from models.config.scenario import Scenario
+from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import HoldPosition, paper_trajectory
 
 # Equilibria clear of the Type 2 locus (σ = σ_s = 1), in both assembly modes.
@@ -39,7 +40,7 @@ def _scenario(natural_frequency, damping_ratio):
 def test_closed_loop_poles_are_the_error_dynamics_roots(point, mode, natural_frequency,
                                                         damping_ratio):
     result = linearize_closed_loop(point, scenario=_scenario(natural_frequency, damping_ratio))
-    robot = Scenario().five_bar()
+    robot = FiveBar.paper_prototype()
     assert robot.assembly_mode(point) == mode
     assert result.sigma == 1.0 and result.sigma_s == 1.0
     roots = error_dynamics_roots(natural_frequency, damping_ratio)
@@ -54,7 +55,7 @@ def test_friction_smoothing_adds_damping_the_controller_does_not_cancel():
     damped = linearize_closed_loop(point, scenario=_scenario(30.0, 0.7), with_friction=True)
     assert np.all(np.abs(damped.eigenvalues.imag) < 1e-9)
     assert np.all(damped.eigenvalues.real < 0.0)
-    robot = Scenario().five_bar()
+    robot = FiveBar.paper_prototype()
     slope = max(robot.coulomb_friction) / robot.friction_smoothing_velocity  # N·m·s
     assert np.min(damped.eigenvalues.real) < -slope / max(robot.proximal_inertias) / 100
 
@@ -79,9 +80,9 @@ def test_sampled_linearization_predicts_the_hybrid_simulation():
     point, period = np.array([0.0, 0.15]), 0.001
     scenario = _scenario(30.0, 0.7)
     result = sampled_closed_loop(point, scenario=scenario, period=period)
-    robot = frictionless(scenario.five_bar())
-    closed_loop = build_five_bar_diagram(scenario, trajectory=HoldPosition(robot, point),
-                                         log_signals=False, robot=robot)
+    robot = frictionless(scenario.robot.to_five_bar())
+    closed_loop = build_five_bar_diagram(scenario.setup_for(robot, HoldPosition(robot, point)),
+                                         log_signals=False)
     simulator = Simulator(closed_loop.diagram)
     simulator.get_mutable_integrator().set_target_accuracy(1e-10)
     plant = closed_loop.subsystem("five_bar_plant")
@@ -125,7 +126,7 @@ def test_plant_linearizes_at_the_singular_configuration():
     acceleration_rows = linear.B()[2:]
     singular_values = np.linalg.svd(acceleration_rows, compute_uv=False)
     assert singular_values[1] < 1e-9 * singular_values[0]
-    robot = Scenario().five_bar()
+    robot = FiveBar.paper_prototype()
     measures = robot.type2_measures(locus_point, robot.inverse_geometry(locus_point))
     reachable = np.linalg.svd(acceleration_rows)[0][:, 0]
     mass = robot.mass_matrix(locus_point)

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from diagrams.run import main
+from diagrams.simulation import simulate
 from diagrams.slotted_five_bar_diagram import (
     build_slotted_five_bar_diagram,
     planned_inverse_dynamics,
-    simulate_slotted,
 )
-from models.config.scenario import ScenarioError
+from models.config.sections import ScenarioError
 from models.config.slotted_scenario import (
     LPJTS_SCENARIO,
     SCENARIO_DIRECTORY,
@@ -41,9 +41,9 @@ pytestmark = pytest.mark.slow
 
 @pytest.fixture(scope="module")
 def runs():
-    results = {name: simulate_slotted(load_slotted_scenario(path))
+    results = {name: simulate(load_slotted_scenario(path))
                for name, path in SHIPPED.items()}
-    results.update({name: simulate_slotted(scenario) for name, scenario in EXTRA.items()})
+    results.update({name: simulate(scenario) for name, scenario in EXTRA.items()})
     return results
 
 
@@ -158,7 +158,7 @@ def test_without_the_projection_the_torque_spikes_at_the_crossing(runs):
 def test_shipped_scenarios_load_and_validate(name):
     scenario = load_slotted_scenario(SHIPPED[name])
     assert scenario.name == name and scenario.mechanism == "slotted_five_bar"
-    arch = scenario.validate()
+    arch = scenario.validate().trajectory
     assert arch.report.violates_criterion == (name == "lpjts_arch_violating")
     assert SHIPPED["lpjts_arch"] == LPJTS_SCENARIO
 
@@ -167,7 +167,7 @@ def test_continuous_time_controller_also_crosses():
     scenario = SlottedScenario(controller=SlottedControllerConfig(period=0.0))
     closed_loop = build_slotted_five_bar_diagram(scenario)
     assert closed_loop.diagram.GetSubsystemByName("controller").num_discrete_state_groups() == 0
-    result = simulate_slotted(scenario, duration=0.4, closed_loop=closed_loop)
+    result = simulate(scenario, duration=0.4, closed_loop=closed_loop)
     assert result.failure is None and result.metrics["crossings"] == 1
 
 
@@ -182,7 +182,7 @@ def test_quantized_and_delayed_encoders_still_cross(sensors):
     closed_loop = build_slotted_five_bar_diagram(scenario)
     encoder = closed_loop.diagram.GetSubsystemByName("slot_encoder")
     assert encoder.counts_per_revolution == scenario.sensors.slot_counts_per_revolution
-    result = simulate_slotted(scenario, closed_loop=closed_loop)
+    result = simulate(scenario, closed_loop=closed_loop)
     assert result.failure is None and result.metrics["crossings"] == 1
     assert result.metrics["final_position_error_m"] < 1e-3
     assert result.metrics["peak_torque_Nm"] < 2.0

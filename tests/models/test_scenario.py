@@ -25,7 +25,7 @@ def test_paper_yaml_is_the_default_scenario():
 
 
 def test_paper_scenario_validates_to_the_paper_trajectory():
-    plan = load_scenario().validate()
+    plan = load_scenario().validate().trajectory
     reference = paper_trajectory()
     np.testing.assert_allclose(plan.crossing_times, reference.crossing_times, rtol=1e-12)
     np.testing.assert_allclose(plan.crossing_times, [0.35, 1.15], atol=5e-3)
@@ -47,10 +47,12 @@ controller:
   epsilon: 0.05
   model_scale: {inertia: [1.1, 0.9], mass: 1.2, friction: 0.5}
 """)
-    law = scenario.control_law()
+    setup = scenario.validate()
+    law = setup.law
+    assert setup.controller_model is law.model
     assert isinstance(law, ControlLaw) and law.kind == "classical" and law.epsilon == 0.05
     assert law.gains.kp == pytest.approx(400.0) and law.gains.kd == pytest.approx(20.0)
-    robot = scenario.five_bar()
+    robot = scenario.robot.to_five_bar()
     np.testing.assert_allclose(law.model.proximal_inertias,
                                np.multiply(robot.proximal_inertias, (1.1, 0.9)))
     assert law.model.end_effector_mass == pytest.approx(1.2 * robot.end_effector_mass)
@@ -63,10 +65,10 @@ CROSSING = "{point: [-0.048, 0.067], time: 0.35, half_window: 0.1, velocity: [0.
 
 
 @pytest.mark.parametrize("text, message", [
-    ("controller: {kindd: robust}", r"\['kindd'\] were unknown"),
-    ("simulaton: {duration: 1.0}", r"\['simulaton'\] were unknown"),
+    ("controller: {kindd: robust}", r"unknown key controller\.kindd \(known keys of controller: "),
+    ("simulaton: {duration: 1.0}", r"unknown key simulaton \(known keys: controller"),
     ("trajectory: {legs: [{start: [0, 0.15], end: [0, 0.1], duration: 0.5, speed: 1}]}",
-     r"\['speed'\] were unknown"),
+     r"unknown key trajectory\.legs\[0\]\.speed"),
     ("trajectory: {legs: [{start: [0.3, 0.3], end: [0.0, 0.15], duration: 0.5}]}",
      r"trajectory: leg 1 start: point x = \(0\.3, 0\.3\) m is out of reach"),
     ("trajectory: {legs: [%s]}" % (LEG1 % (CROSSING % "acceleration: [2.0, -0.469]")),
@@ -75,16 +77,19 @@ CROSSING = "{point: [-0.048, 0.067], time: 0.35, half_window: 0.1, velocity: [0.
                                                       "acceleration: [2.0, 0.469]")),
      r"legs\[0\]\.crossing: give exactly one of acceleration"),
     ("trajectory: {legs: [%s]}" % (LEG1 % (CROSSING % "time: 0.35")),
+     r"line 1: duplicate key 'time'"),
+    ("trajectory: {legs: [%s]}" % (LEG1 % CROSSING.replace(", %s}", "}")),
      r"legs\[0\]\.crossing: give exactly one of acceleration"),
     ("controller: {natural_frequency: 0.0}", r"controller\.natural_frequency = 0\.0 must be "
-                                             r"positive \[rad/s\]"),
+                                             r"positive and finite \[rad/s\]"),
     ("controller: {damping_ratio: -1.0}", r"controller\.damping_ratio = -1\.0 must be positive"),
     ("controller: {epsilon: 0.5}", r"controller\.epsilon = 0\.5 is outside the open interval"),
     ("controller: {epsilon_s: 0.0}", r"controller\.epsilon_s = 0\.0 is outside"),
     ("controller: {epsilon_s: -0.1}", r"controller\.epsilon_s = -0\.1 is outside"),
-    ("sensors: {delay_samples: -1}", r"sensors\.delay_samples = -1 must be ≥ 0"),
+    ("sensors: {delay_samples: -1}",
+     r"sensors\.delay_samples = -1 must be an integer in \[0, 1000\]"),
     ("sensors: {encoder_counts_per_revolution: -4}",
-     r"sensors\.encoder_counts_per_revolution = -4 must be ≥ 0"),
+     r"sensors\.encoder_counts_per_revolution = -4 must be an integer in \[0, "),
     ("controller: {period: 0.0}\nsensors: {delay_samples: 2}",
      r"quantization and delay need a sampled controller"),
     ("controller: {period: -0.001}", r"controller\.period = -0\.001 must be ≥ 0 s"),
@@ -95,14 +100,17 @@ CROSSING = "{point: [-0.048, 0.067], time: 0.35, half_window: 0.1, velocity: [0.
     ("controller: {model_scale: {mass: 0.0}}", r"controller\.model_scale\.mass = 0\.0 must be"),
     ("controller: {model_scale: {inertia: [1.0, -1.0]}}",
      r"controller\.model_scale\.inertia\[1\] = -1\.0 must be positive"),
-    ("controller: {model_scale: {inertia: [1.0]}}", r"model_scale\.inertia needs 2 entries"),
-    ("simulation: {duration: 0.0}", r"simulation\.duration = 0\.0 must be positive \[s\]"),
+    ("controller: {model_scale: {inertia: [1.0]}}",
+     r"controller\.model_scale\.inertia = \[1\.0\] must be a list of 2"),
+    ("simulation: {duration: 0.0}",
+     r"simulation\.duration = 0\.0 must be positive and finite \[s\]"),
     ("simulation: {max_step: -1.0}", r"simulation\.max_step = -1\.0 must be positive"),
     ("simulation: {plant: mujoco}", r"simulation\.plant = 'mujoco' is not one of"),
     ("simulation: {integrator: euler}", r"simulation\.integrator = 'euler' is not one of"),
     ("mechanism: slotted_five_bar", r"mechanism = 'slotted_five_bar'"),
     ("robot: {proximal_lengths: [0.09, 0.0]}", r"robot: proximal_lengths must be positive"),
-    ("robot: {working_mode: [1]}", r"robot: working_mode must have 2 entries"),
+    ("robot: {working_mode: [1]}",
+     r"robot\.working_mode = \[1\] must be two signs, each \+1 or -1"),
     ("sensors: {delay_samples: 1.5}", r"delay_samples"),
 ])
 def test_bad_scenarios_are_refused_naming_the_key(text, message):
@@ -142,7 +150,7 @@ def test_yaml_round_trip(make, tmp_path):
 
 
 def test_modified_scenario_validates():
-    plan = _modified().validate()
+    plan = _modified().validate().trajectory
     assert len(plan.legs) == 3 and len(plan.crossings) == 2
     assert plan.sign_change_times == plan.crossing_times  # the plain third leg: no crossing
     np.testing.assert_allclose(plan.crossings[0].acceleration,

@@ -26,12 +26,9 @@ from models.control.generic import (
     passive_active_jacobian,
     projected_lpjts_torque,
 )
+from models.control.lpjts import SlottedControlLaw, lpjts_torque, planned_lpjts_torque
 from models.mechanisms.five_bar import FiveBar
-from models.mechanisms.slotted_five_bar import (
-    SlottedControlLaw,
-    SlottedFiveBar,
-    five_bar_model_terms,
-)
+from models.mechanisms.slotted_five_bar import SlottedFiveBar, five_bar_model_terms
 from models.planning.lpjts_trajectory import ArchTrajectory, violating_arch
 
 EPSILON = 0.005  # default ε_p = ε_s [m]
@@ -425,9 +422,9 @@ def random_command(seed):
 def test_robust_law_equals_the_classical_model_away_from_the_pivot(mechanism, state, seed):
     u, q_dot_desired = random_command(seed)
     full = mechanism.state(state[:2], state[2:])
-    robust = mechanism.computed_torque(kind="robust", state=full, u=u,
+    robust = lpjts_torque(mechanism, kind="robust", state=full, u=u,
                                        q_dot_desired=q_dot_desired)
-    classical = mechanism.computed_torque(kind="classical", state=full, u=u,
+    classical = lpjts_torque(mechanism, kind="classical", state=full, u=u,
                                           q_dot_desired=q_dot_desired)
     assert robust.sigma_p == robust.sigma_s == 1.0
     assert relative_error(robust.torque, classical.torque) < 1e-12
@@ -455,7 +452,7 @@ def test_fast_law_equals_the_generic_formulas(mechanism, state, seed):
     """Closed form vs eqs. (29), (40)-(42), (9)-(11), (23), projection — numpy, SVD, pinv."""
     u, q_dot_desired = random_command(seed)
     full = mechanism.state(state[:2], state[2:])
-    fast = mechanism.computed_torque(kind="robust", state=full, u=u,
+    fast = lpjts_torque(mechanism, kind="robust", state=full, u=u,
                                      q_dot_desired=q_dot_desired)
     generic = lpjts_computed_torque(mechanism.model_terms(full, friction_velocity=q_dot_desired),
                                     u, epsilon_p=EPSILON, epsilon_s=EPSILON)
@@ -471,7 +468,7 @@ def test_fast_law_equals_the_generic_formulas(mechanism, state, seed):
 def test_blending_functions_on_the_slider_offset(mechanism, rho):
     """σ = 1 above 2ε, ``|ρ|/ε − 1`` between, 0 below ε (eqs. 39/52 on 1/κ(Jd) = |ρ|)."""
     full = mechanism.state((0.2, -rho), (1.0, 0.1))
-    law = mechanism.computed_torque(kind="robust", state=full, u=(1.0, 1.0),
+    law = lpjts_torque(mechanism, kind="robust", state=full, u=(1.0, 1.0),
                                     q_dot_desired=(0.0, 0.0))
     expected = min(1.0, max(0.0, rho / EPSILON - 1.0))
     assert law.sigma_p == pytest.approx(expected) and law.sigma_s == pytest.approx(expected)
@@ -483,7 +480,7 @@ def test_robust_torque_is_continuous_across_the_band_edges(mechanism, edge):
     torques = []
     for rho in (edge * (1 - 1e-9), edge * (1 + 1e-9)):
         full = mechanism.state((0.4, rho), (2.0, -0.2))
-        torques.append(mechanism.computed_torque(kind="robust", state=full, u=(5.0, -3.0),
+        torques.append(lpjts_torque(mechanism, kind="robust", state=full, u=(5.0, -3.0),
                                                  q_dot_desired=(0.1, 0.1)).torque)
     assert np.abs(torques[0] - torques[1]).max() < 1e-6
 
@@ -494,7 +491,7 @@ def test_classical_law_inverts_the_plant(mechanism, state):
     """Inverse dynamics (12) then the (θ, ρ) plant: the actuators get ``q̈_a = u``."""
     u, _ = random_command(5)
     full = mechanism.state(state[:2], state[2:])
-    law = mechanism.computed_torque(kind="classical", state=full, u=u, q_dot_desired=full.q_dot)
+    law = lpjts_torque(mechanism, kind="classical", state=full, u=u, q_dot_desired=full.q_dot)
     s_ddot = mechanism.forward_dynamics(state[:2], state[2:], law.torque)
     assert relative_error(mechanism.active_acceleration(full, s_ddot), u) < 1e-8
     np.testing.assert_allclose(s_ddot, law.passive_acceleration, rtol=1e-8, atol=1e-8)
@@ -503,10 +500,10 @@ def test_classical_law_inverts_the_plant(mechanism, state):
 def test_classical_law_refuses_the_pivot(mechanism):
     full = mechanism.state((0.2, 0.0), (1.0, 0.1))
     with pytest.raises(ZeroDivisionError, match="ρ = 0"):
-        mechanism.computed_torque(kind="classical", state=full, u=(0.0, 0.0),
+        lpjts_torque(mechanism, kind="classical", state=full, u=(0.0, 0.0),
                                   q_dot_desired=(0.0, 0.0))
     with pytest.raises(ValueError, match="unknown"):
-        mechanism.computed_torque(kind="pd", state=full, u=(0.0, 0.0), q_dot_desired=(0.0, 0.0))
+        lpjts_torque(mechanism, kind="pd", state=full, u=(0.0, 0.0), q_dot_desired=(0.0, 0.0))
 
 
 @pytest.fixture(scope="module")
@@ -521,7 +518,7 @@ def test_robust_law_over_the_pivot_reproduces_the_planned_motion(mechanism, arch
     reference = arch.reference(arch.crossing_time)
     full = mechanism.state(reference.passive, reference.passive_velocity)
     assert full.rho == 0.0
-    law = mechanism.computed_torque(kind="robust", state=full, u=reference.q_ddot,
+    law = lpjts_torque(mechanism, kind="robust", state=full, u=reference.q_ddot,
                                     q_dot_desired=full.q_dot)
     assert law.sigma_p == law.sigma_s == 0.0
     s_ddot = mechanism.forward_dynamics(reference.passive, reference.passive_velocity,
@@ -536,9 +533,9 @@ def test_classical_limit_and_robust_torque_differ_by_an_overconstraint(mechanism
     ``ker J_pᵀ = span(J_daᵀ u_n)``."""
     arch = arches["respecting"]
     ts = arch.crossing_time
-    limit = 0.5 * sum(mechanism.inverse_dynamics(*arch.passive(ts + h)).torque
+    limit = 0.5 * sum(planned_lpjts_torque(mechanism, *arch.passive(ts + h)).torque
                       for h in (-1e-6, 1e-6))
-    robust = mechanism.inverse_dynamics(*arch.passive(ts), kind="robust").torque
+    robust = planned_lpjts_torque(mechanism, *arch.passive(ts), kind="robust").torque
     full = arch.state(ts)
     measures = mechanism.lpjts_measures(full.theta, full.rho, full.x, full.q)
     overconstraint = measures.torque_coupling / np.linalg.norm(measures.torque_coupling)
@@ -569,14 +566,14 @@ def test_classical_law_diverges_as_inverse_time_on_the_violating_arch(mechanism,
     u_perp = np.array([-math.sin(theta_s), math.cos(theta_s)])
     predicted = -B @ np.linalg.solve(A.T, u_perp) * mechanism.slot_inertia * alpha / v_s
     for h in (-1e-6, 1e-6):
-        torque = mechanism.inverse_dynamics(*arch.passive(ts + h)).torque
+        torque = planned_lpjts_torque(mechanism, *arch.passive(ts + h)).torque
         np.testing.assert_allclose(h * torque, predicted, rtol=1e-3)
     respecting = arches["respecting"]
-    near = [mechanism.inverse_dynamics(*respecting.passive(ts + h)).torque
+    near = [planned_lpjts_torque(mechanism, *respecting.passive(ts + h)).torque
             for h in (-1e-3, -1e-6, 1e-6, 1e-3)]
     assert max(np.abs(t).max() for t in near) < 2.0
     for trajectory in arches.values():
-        robust = [mechanism.inverse_dynamics(*trajectory.passive(t), kind="robust").torque
+        robust = [planned_lpjts_torque(mechanism, *trajectory.passive(t), kind="robust").torque
                   for t in np.linspace(ts - 0.02, ts + 0.02, 81)]
         assert max(np.abs(t).max() for t in robust) < 2.0
 
@@ -592,7 +589,7 @@ def test_control_law_is_the_outer_loop_then_the_selected_law(mechanism, arches):
                         q_ddot_d=reference.q_ddot)
     u = outer_loop_acceleration(full.q, full.q_dot, reference.q, reference.q_dot,
                                 reference.q_ddot, gains)
-    expected = mechanism.computed_torque(kind="robust", state=full, u=u,
+    expected = lpjts_torque(mechanism, kind="robust", state=full, u=u,
                                          q_dot_desired=reference.q_dot)
     np.testing.assert_array_equal(result.torque, expected.torque)
     with pytest.raises(ValueError, match="epsilon_p"):
@@ -613,7 +610,7 @@ def test_plant_and_law_run_on_autodiff(mechanism, state):
 
     def law(v):
         full = mechanism.state(v[:2], v[2:4])
-        return mechanism.computed_torque(kind="robust", state=full, u=20.0 * v[4:],
+        return lpjts_torque(mechanism, kind="robust", state=full, u=20.0 * v[4:],
                                          q_dot_desired=full.q_dot).torque
 
     for function in (plant, law):
