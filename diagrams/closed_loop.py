@@ -218,14 +218,15 @@ def common_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun, *,
                    friction_model, clear_of_singularity: np.ndarray | None = None) -> dict:
     """The ``metrics.json`` keys every mechanism has (see README), from its log.
 
-    ``crossing_signal``: the logged quantity whose sign changes are the crossings (``det
-    A`` for Type 2, ``ρ`` for LPJTS); ``planned_crossings``: ``(time, tolerance)`` [s] of
-    each planned crossing (a crossing counts as planned within ``tolerance`` of ``time``);
-    ``leg_ends``: ``(time, end point)`` of each leg; ``final_target``: where the motion
-    ends; ``friction_model``: the controller's model, whose
+    ``crossing_signal``: the logged quantity whose sign changes are the crossings
+    (``det A`` for Type 2, ``ρ`` for LPJTS). ``planned_crossings``: ``(time, tolerance)``
+    [s] of each planned crossing (a crossing counts as planned within ``tolerance`` of
+    ``time``). ``leg_ends``: ``(time, end point)`` of each leg. ``final_target``: where
+    the motion ends. ``friction_model``: the controller's model, whose
     ``friction_torque(q̇_d, smoothing)`` is removed from the torque before measuring its
-    jumps (the feed-forward's sign flips at velocity reversals by design); ``clear_of_singularity``: samples where the assembly-mode
-    estimate is meaningful (all when ``None``).
+    jumps (the feed-forward's sign flips at velocity reversals by design).
+    ``clear_of_singularity``: samples where the assembly-mode estimate is meaningful (all
+    when ``None``).
     """
     setup, failure, simulated_time = closed_loop.setup, run.failure, run.simulated_time
     t = log["t"]
