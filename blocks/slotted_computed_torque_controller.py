@@ -7,20 +7,14 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from blocks.computed_torque_controller import (
-    ControllerDivergenceError,
-    check_period,
-    check_torque_limit,
-    declare_law_outputs,
-    require_finite_torque,
-    saturate,
-)
+from blocks.sampled_law import ControllerDivergenceError, declare_sampled_law, law_outputs
 from models.control.lpjts import SlottedControlLaw
 from models.mechanisms.slotted_five_bar import SlottedState
 from models.scalar import value_of
 
-_OUTPUTS = (("actuation", 2), ("demanded_actuation", 2), ("sigma_p", 1), ("sigma_s", 1),
-            ("inverse_condition", 1))
+_INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration", 2),
+           ("estimated_end_effector_state", 4), ("estimated_passive_joint_state", 4))
+_DIAGNOSTICS = (("sigma_p", 1), ("sigma_s", 1), ("inverse_condition", 1))
 
 
 @TemplateSystem.define("SlottedComputedTorqueController_")
@@ -86,16 +80,9 @@ def SlottedComputedTorqueController_(T):
         def _construct(self, *, law: SlottedControlLaw, period: float = 0.001,
                        torque_limit: float | None = None, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            if not isinstance(law, SlottedControlLaw):
-                raise ValueError(f"law must be a SlottedControlLaw, got {type(law).__name__}")
-            self.law = law
-            self.period = check_period(period)
-            self.torque_limit = check_torque_limit(torque_limit)
-            for name, size in (("estimated_state", 4), ("desired_state", 4),
-                               ("desired_acceleration", 2), ("estimated_end_effector_state", 4),
-                               ("estimated_passive_joint_state", 4)):
-                self.DeclareVectorInputPort(name, size)
-            declare_law_outputs(self, BasicVector_[T], _OUTPUTS, self._compute, self.period)
+            declare_sampled_law(self, BasicVector_[T], law=law, law_type=SlottedControlLaw,
+                                period=period, torque_limit=torque_limit, inputs=_INPUTS,
+                                diagnostics=_DIAGNOSTICS, compute=self._compute)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, law=other.law, period=other.period,
@@ -103,11 +90,8 @@ def SlottedComputedTorqueController_(T):
 
         def _compute(self, context) -> np.ndarray:
             """``[τ (2), τ demanded (2), σ_p, σ_s, 1/κ(Jd)]`` from the inputs."""
-            joints = self.GetInputPort("estimated_state").Eval(context).tolist()
-            desired = self.GetInputPort("desired_state").Eval(context).tolist()
-            q_ddot_d = self.GetInputPort("desired_acceleration").Eval(context).tolist()
-            platform = self.GetInputPort("estimated_end_effector_state").Eval(context).tolist()
-            passive = self.GetInputPort("estimated_passive_joint_state").Eval(context).tolist()
+            joints, desired, q_ddot_d, platform, passive = (
+                port.Eval(context).tolist() for port in self.law_input_ports)
             state = SlottedState(theta=passive[0], rho=passive[1], theta_dot=passive[2],
                                  rho_dot=passive[3], x=np.array(platform[:2]),
                                  x_dot=np.array(platform[2:]), q=np.array(joints[:2]),
@@ -120,13 +104,9 @@ def SlottedComputedTorqueController_(T):
                 raise ControllerDivergenceError(
                     f"{self.get_name()}: {error} at t = {value_of(context.get_time()):.4f} s "
                     f"({details})") from None
-            demand = result.torque
-            require_finite_torque(self, context, demand, details)
-            actuation = saturate(demand, self.torque_limit)
-            zero = 0.0 * demand[0]
-            return np.array([actuation[0], actuation[1], demand[0], demand[1],
-                             result.sigma_p + zero, result.sigma_s + zero,
-                             result.inverse_condition + zero])
+            return law_outputs(self, context, result.torque,
+                               (result.sigma_p, result.sigma_s, result.inverse_condition),
+                               details)
 
     return Impl
 

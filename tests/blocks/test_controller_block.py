@@ -4,10 +4,8 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from blocks.computed_torque_controller import (
-    ControllerDivergenceError,
-    SingularityRobustComputedTorqueController,
-)
+from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
+from blocks.sampled_law import ControllerDivergenceError
 from models.control.computed_torque import ControlLaw, JointGains
 from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import paper_trajectory

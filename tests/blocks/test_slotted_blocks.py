@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from blocks.computed_torque_controller import ControllerDivergenceError
+from blocks.sampled_law import ControllerDivergenceError
 from blocks.slot_state_estimator import SlotStateEstimator
 from blocks.slotted_computed_torque_controller import SlottedComputedTorqueController
 from blocks.slotted_five_bar_plant import SlottedFiveBarPlant

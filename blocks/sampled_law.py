@@ -1,0 +1,118 @@
+"""What every sampled control-law block shares: its period and torque-limit checks, the
+law's inputs declared by name, the outputs held by zero-order hold (or direct feedthrough
+in continuous time), saturation and the divergence check.
+
+A law block (:class:`blocks.computed_torque_controller.SingularityRobustComputedTorqueController`,
+:class:`blocks.slotted_computed_torque_controller.SlottedComputedTorqueController`)
+calls :func:`declare_sampled_law` in its constructor and returns :func:`law_outputs` from
+the function that evaluates its law. The outputs are always ``actuation`` (2, saturated at
+``±torque_limit``), ``demanded_actuation`` (2, before saturation) and the law's diagnostics,
+one scalar each. The laws themselves live in ``models/control/``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from models.scalar import value_of
+
+TORQUE_OUTPUTS = (("actuation", 2), ("demanded_actuation", 2))
+
+
+class ControllerDivergenceError(RuntimeError):
+    """The law produced a non-finite torque (non-finite inputs or a singular model)."""
+
+
+def check_period(period) -> float:
+    """``period`` [s] as a float, refused unless finite and ≥ 0 (0 = continuous)."""
+    value = float(period)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"period must be ≥ 0 s (0 = continuous), got {period}")
+    return value
+
+
+def check_torque_limit(torque_limit) -> float | None:
+    """``torque_limit`` [N·m] as a float (``None``: no saturation), refused unless > 0."""
+    if torque_limit is not None and not float(torque_limit) > 0.0:
+        raise ValueError(f"torque_limit must be positive [N·m], got {torque_limit}")
+    return None if torque_limit is None else float(torque_limit)
+
+
+def saturate(demand, torque_limit: float | None) -> np.ndarray:
+    """``demand`` clipped to ``±torque_limit`` entry by entry (scalar-generic)."""
+    if torque_limit is None:
+        return demand
+    limit = torque_limit
+    return np.array([min(max(value_of(v), -limit), limit) + 0.0 * v
+                     if abs(value_of(v)) > limit else v for v in demand])
+
+
+def require_finite_torque(system, context, demand, inputs: str):
+    """Raise :class:`ControllerDivergenceError` (naming the block, time and ``inputs``)
+    unless every entry of ``demand`` is finite."""
+    if not all(math.isfinite(value_of(v)) for v in demand):
+        raise ControllerDivergenceError(
+            f"{system.get_name()}: non-finite torque {demand} at t = "
+            f"{value_of(context.get_time()):.4f} s ({inputs})")
+
+
+def declare_law_outputs(system, vector_type, outputs, compute, period: float):
+    """Declare the vector ``outputs`` (``(name, size)`` pairs, laid out one after the other
+    in the vector ``compute(context)`` returns) on ``system``. ``period > 0``: one discrete
+    state group per output holds it (zero-order hold), updated every ``period`` and at
+    initialization; each output is that group (a state output port, evaluated without
+    calling Python). ``period = 0``: outputs computed from the inputs (direct
+    feedthrough)."""
+    if period > 0.0:
+        groups = [system.DeclareDiscreteState(vector_type(np.zeros(size)))
+                  for _, size in outputs]
+        bounds = np.cumsum([0] + [size for _, size in outputs])
+
+        def update(context, discrete_state):
+            values = compute(context)
+            for index, group in enumerate(groups):
+                discrete_state.set_value(group, values[bounds[index]:bounds[index + 1]])
+
+        system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
+        system.DeclareInitializationDiscreteUpdateEvent(update)
+        for (name, _), group in zip(outputs, groups, strict=True):
+            system.DeclareStateOutputPort(name, group)
+        return
+    start = 0
+    for name, size in outputs:
+        system.DeclareVectorOutputPort(
+            name, size, lambda context, output, a=start, b=start + size:
+            output.SetFromVector(compute(context)[a:b]),
+            prerequisites_of_calc={system.all_input_ports_ticket()})
+        start += size
+
+
+def declare_sampled_law(system, vector_type, *, law, law_type, period, torque_limit,
+                        inputs, diagnostics, compute):
+    """Check and store ``law`` (an instance of ``law_type``), ``period`` and
+    ``torque_limit`` on ``system`` (as ``law``, ``period``, ``torque_limit``), declare the
+    vector ``inputs`` (``(name, size)``; their ports are kept, in order, as
+    ``system.law_input_ports``) and the outputs :data:`TORQUE_OUTPUTS` + ``diagnostics``
+    computed by ``compute(context)`` (see :func:`declare_law_outputs`)."""
+    if not isinstance(law, law_type):
+        raise ValueError(f"{type(system).__name__}: law must be a {law_type.__name__}, got "
+                         f"{type(law).__name__}")
+    system.law = law
+    system.period = check_period(period)
+    system.torque_limit = check_torque_limit(torque_limit)
+    system.law_input_ports = [system.DeclareVectorInputPort(name, size)
+                              for name, size in inputs]
+    declare_law_outputs(system, vector_type, TORQUE_OUTPUTS + tuple(diagnostics), compute,
+                        system.period)
+
+
+def law_outputs(system, context, demand, diagnostics, inputs: str) -> np.ndarray:
+    """The output vector ``[τ (2), τ demanded (2), diagnostics...]``: ``demand`` checked
+    finite (the message names ``inputs``), saturated at the block's torque limit."""
+    require_finite_torque(system, context, demand, inputs)
+    actuation = saturate(demand, system.torque_limit)
+    zero = 0.0 * demand[0]
+    return np.array([actuation[0], actuation[1], demand[0], demand[1],
+                     *(value + zero for value in diagnostics)])
