@@ -59,8 +59,8 @@ def SingularityRobustComputedTorqueController_(T):
         ``period = 0``: continuous time, every output direct-feedthrough (for Linearize).
 
         Raises :class:`~blocks.sampled_law.ControllerDivergenceError` when the torque is
-        not finite. Not designed for: Type 1 singularities, gravity, a model with passive-joint dynamics
-        (see the LPJTS law for that).
+        not finite. Not designed for: Type 1 singularities, gravity, a model with
+        passive-joint dynamics (see the LPJTS law for that).
         """
 
         def _construct(self, *, law: ControlLaw, period: float = 0.001,
