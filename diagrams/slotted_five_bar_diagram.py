@@ -188,7 +188,7 @@ def slotted_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> d
         planned_crossings=[(trajectory.crossing_time, spec.half_window)],
         leg_ends=[(arch_end, trajectory.reference(arch_end).x)],
         final_target=trajectory.reference(arch_end).x,
-        friction_model=setup.controller_model.five_bar)
+        friction_model=setup.controller_model)
     cartesian_error = np.linalg.norm(log["desired_end_effector_state"][:, :2]
                                      - log["end_effector_state"][:, :2], axis=1)
     window = (trajectory.crossing_time - spec.half_window <= t) & (t <= arch_end)

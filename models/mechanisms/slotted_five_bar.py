@@ -267,6 +267,11 @@ class SlottedFiveBar:
         return theta, rho, theta_dot, c * x_dot[0] + s * x_dot[1], sigma
 
     # ----------------------------------------------------------------- kinematic matrices
+    def friction_torque(self, q_dot, smoothing_velocity: float | None = None) -> np.ndarray:
+        """The actuators' friction torques [N·m]: the five-bar's (the guide is
+        frictionless)."""
+        return self.five_bar.friction_torque(q_dot, smoothing_velocity)
+
     def kinematic_matrices(self, x, q) -> tuple[np.ndarray, np.ndarray]:
         """``(A, B)`` of eq. (1), from :meth:`FiveBar.kinematic_matrices`."""
         return self.five_bar.kinematic_matrices(x, q)
