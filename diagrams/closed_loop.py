@@ -14,6 +14,7 @@ log kept), and :func:`common_metrics` computes the keys every ``metrics.json`` h
 from __future__ import annotations
 
 import math
+import re
 import time
 from dataclasses import dataclass, field
 
@@ -29,6 +30,8 @@ from models.control.computed_torque import wrap_angle
 LEG_END_TOLERANCE_M = 5e-3
 #: The monitor checks the torque demand every step, the tracking error every this many.
 MONITOR_TRACKING_EVERY = 10
+#: How often (in integrator steps) the monitor reports progress.
+PROGRESS_EVERY = 500
 #: Subsystem names every mechanism's loop uses (the plant's is the loop's ``plant_name``).
 ROLE_SUBSYSTEMS = ("trajectory_source", "controller")
 
@@ -117,11 +120,16 @@ def logged(closed_loop: ClosedLoop, context) -> dict:
 
 
 # ----------------------------------------------------------------------------- simulation
-def configure_simulator(closed_loop: ClosedLoop) -> Simulator:
+def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
+                        progress=None) -> Simulator:
     """A Simulator with the scenario's ``SimulatorConfig`` (integrator, accuracy, step
     limit; :meth:`models.config.sections.SimulationSection.simulator_config`) and a monitor
     that stops a diverging run (tracking error or torque demand beyond the scenario's
-    guards) with ``EventStatus.Failed``, so the log up to that point survives."""
+    guards) with ``EventStatus.Failed``, so the log up to that point survives.
+
+    ``stop_requested()`` (optional) is asked at every step: a non-empty text (e.g.
+    ``"interrupted by SIGINT"``) stops the run the same way. ``progress(t)`` (optional) is
+    called every :data:`PROGRESS_EVERY` steps with the simulated time."""
     simulation = closed_loop.setup.simulation
     simulator = Simulator(closed_loop.diagram)
     ApplySimulatorConfig(simulation.simulator_config(), simulator)
@@ -135,12 +143,18 @@ def configure_simulator(closed_loop: ClosedLoop) -> Simulator:
     steps = [0]
 
     def monitor(root_context):
+        if stop_requested is not None:
+            reason = stop_requested()
+            if reason:
+                return EventStatus.Failed(None, reason)
         demand = demand_port.Eval(controller.GetMyContextFromRoot(root_context))
         peak = max(abs(float(demand[0])), abs(float(demand[1])))
         if not peak <= max_torque:
             return EventStatus.Failed(None, f"torque demand {peak:.3g} N·m exceeds "
                                       f"simulation.max_torque_Nm = {max_torque:.3g} N·m")
         steps[0] += 1
+        if progress is not None and steps[0] % PROGRESS_EVERY == 0:
+            progress(root_context.get_time())
         if steps[0] % MONITOR_TRACKING_EVERY:  # the tracking check evaluates the references
             return EventStatus.Succeeded()
         q = joint_port.Eval(plant.GetMyContextFromRoot(root_context))
@@ -168,11 +182,15 @@ class ClosedLoopRun:
     integrator_steps: int
 
 
-def run_closed_loop(closed_loop: ClosedLoop, duration: float | None = None) -> ClosedLoopRun:
+def run_closed_loop(closed_loop: ClosedLoop, duration: float | None = None, *,
+                    stop_requested=None, progress=None) -> ClosedLoopRun:
     """Simulate a built closed loop for ``duration`` (default the scenario's), stopping on
-    divergence or a block's error, and collect its logs."""
+    divergence, a block's error or ``stop_requested`` (see :func:`configure_simulator`),
+    and collect its logs. A run that stops early logs one last sample at the time it
+    stopped, so its metrics see the state its failure describes."""
     duration = closed_loop.setup.simulation.duration if duration is None else float(duration)
-    simulator = configure_simulator(closed_loop)
+    simulator = configure_simulator(closed_loop, stop_requested=stop_requested,
+                                    progress=progress)
     failure = None
     wall_start = time.perf_counter()
     try:
@@ -181,13 +199,24 @@ def run_closed_loop(closed_loop: ClosedLoop, duration: float | None = None) -> C
     except (RuntimeError, ValueError, ArithmeticError, SystemExit) as error:
         # SystemExit: Drake's internal assertions surface in Python as SystemExit; the
         # run is over either way and its log is still worth keeping.
-        reason = str(error) or type(error).__name__
+        reason = _stop_reason(str(error)) or type(error).__name__
         failure = f"stopped at t = {simulator.get_context().get_time():.4f} s: {reason}"
     wall_time = time.perf_counter() - wall_start
     context = simulator.get_context()
+    if failure is not None and closed_loop.loggers:
+        try:  # the state that stopped the run may be one the outputs cannot evaluate
+            closed_loop.diagram.ForcedPublish(context)
+        except (RuntimeError, ValueError, ArithmeticError, SystemExit):
+            pass
     return ClosedLoopRun(log=logged(closed_loop, context), failure=failure, wall_time=wall_time,
                          simulated_time=context.get_time(),
                          integrator_steps=simulator.get_integrator().get_num_steps_taken())
+
+
+def _stop_reason(text: str) -> str:
+    """The monitor's own message out of the Simulator's wrapping of it."""
+    match = re.search(r"because System failed with message: ?(.*)$", text, flags=re.S)
+    return match.group(1).strip().strip('"') if match else text
 
 
 # ----------------------------------------------------------------------------- metrics
@@ -198,6 +227,26 @@ def sign_changes(times: np.ndarray, values: np.ndarray) -> list[float]:
         v0, v1 = values[k], values[k + 1]
         crossings.append(float(times[k] + (times[k + 1] - times[k]) * v0 / (v0 - v1)))
     return crossings
+
+
+def _missed_criterion(crossing_times, planned_crossings, leg_end_errors) -> str:
+    """Why a run that ran to its end did not succeed."""
+    for index, error in enumerate(leg_end_errors):
+        if math.isinf(error):
+            return f"the simulation ended before leg {index + 1} did"
+    if len(crossing_times) != len(planned_crossings):
+        return (f"crossed {len(crossing_times)} times instead of the planned "
+                f"{len(planned_crossings)}")
+    for index, (actual, (planned, tolerance)) in enumerate(
+            zip(crossing_times, planned_crossings, strict=True)):
+        if abs(actual - planned) > tolerance:
+            return (f"crossing {index + 1} at t = {actual:.4f} s, outside its window "
+                    f"({planned:.4f} ± {tolerance:.4f} s)")
+    for index, error in enumerate(leg_end_errors):
+        if not error <= LEG_END_TOLERANCE_M:
+            return (f"leg {index + 1} ended {error * 1e3:.2f} mm from its end point (limit "
+                    f"{LEG_END_TOLERANCE_M * 1e3:g} mm)")
+    return "not successful"
 
 
 def max_or_nan(values) -> float:
@@ -258,6 +307,8 @@ def common_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun, *,
     inverse_condition = log["inverse_condition"][:, 0]
     success = (failure is None and crossings_as_planned
                and all(e <= LEG_END_TOLERANCE_M for e in leg_end_errors))
+    if failure is None and not success:
+        failure = _missed_criterion(crossing_times, planned_crossings, leg_end_errors)
     return {
         "success": bool(success),
         "mechanism": setup.mechanism,

@@ -32,7 +32,13 @@ from diagrams.slotted_five_bar_diagram import (
 )
 from models.config import scenario as five_bar_scenario
 from models.config import slotted_scenario
-from models.config.loading import ConfigError, parse_yaml_mapping, read_config_text, typed_from_data
+from models.config.loading import (
+    ConfigError,
+    apply_override,
+    parse_yaml_mapping,
+    read_config_text,
+    typed_from_data,
+)
 from models.config.sections import ScenarioError, ScenarioSetup
 
 #: The mechanism of a file without a ``mechanism:`` key.
@@ -99,13 +105,22 @@ def scenario_from_mapping(content: dict, *, source: str = "<text>"):
         raise ScenarioError(f"{source}: {error}") from None
 
 
-def load_scenario_file(path: str | Path | None = None, *, text: str | None = None):
+def load_scenario_file(path: str | Path | None = None, *, text: str | None = None,
+                       overrides: list[str] = ()):
     """Read (once) and parse (once) a scenario file or text into its mechanism's schema;
-    with neither, the paper's scenario. Raises :class:`ScenarioError` naming the file, the
-    key and the problem."""
+    with neither, the paper's scenario. ``overrides``: ``"dotted.key=value"`` assignments
+    applied to the parsed mapping before conversion (``--set``), so they are checked like
+    the file. Raises :class:`ScenarioError` naming the file, the key and the problem; an
+    empty file is refused (an empty ``text`` is the mechanism's defaults)."""
     if path is None and text is None:
         path = MECHANISMS[DEFAULT_MECHANISM].default_scenario
     source = str(path) if path is not None else "<text>"
     if path is not None:
         text = read_config_text(path)
-    return scenario_from_mapping(parse_yaml_mapping(text, source=source), source=source)
+        if not text.strip():
+            raise ScenarioError(f"{source} is empty: a scenario file states at least its "
+                                "name (every other key has a default)")
+    content = parse_yaml_mapping(text, source=source)
+    for assignment in overrides:
+        apply_override(content, assignment)
+    return scenario_from_mapping(content, source=source)

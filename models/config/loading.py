@@ -126,6 +126,55 @@ def read_yaml_mapping(path: str | Path) -> dict:
     return parse_yaml_mapping(read_config_text(path), source=str(path))
 
 
+def apply_override(content: dict, assignment: str, *, flag: str = "--set") -> dict:
+    """Set one key of a parsed mapping from ``"dotted.key=value"`` (the value is YAML:
+    ``0.05``, ``[1.1, 1.1]``, ``robust``, ``{mass: 0.9}``), creating the mappings on the
+    way; list entries are addressed as ``legs[0]`` and must exist in the file. The result
+    is validated like the file itself. Raises :class:`ConfigError` naming the flag."""
+    key, separator, text = assignment.partition("=")
+    key = key.strip()
+    if not separator or not key:
+        raise ConfigError(f"{flag} {assignment!r} must be KEY=VALUE (e.g. "
+                          "controller.epsilon=0.05)")
+    try:
+        value = yaml.load(text, Loader=_StrictLoader) if text.strip() else None
+    except (ConfigError, yaml.YAMLError) as error:
+        raise ConfigError(f"{flag} {key}: the value {text!r} is not YAML ({error})") from None
+    parts = re.findall(r"[^.\[\]]+|\[\d+\]", key)
+    if not parts or "".join(p if p.startswith("[") else "." + p for p in parts).lstrip(".") \
+            != key:
+        raise ConfigError(f"{flag} {key!r} is not a dotted key such as controller.epsilon or "
+                          "trajectory.legs[0].duration")
+    target = content
+    for index, part in enumerate(parts):
+        last = index == len(parts) - 1
+        if part.startswith("["):
+            position = int(part[1:-1])
+            if not isinstance(target, list) or position >= len(target):
+                raise ConfigError(f"{flag} {key}: there is no entry {part} here (list "
+                                  "entries must exist in the file)")
+            if last:
+                target[position] = value
+            else:
+                target = target[position]
+            continue
+        if not isinstance(target, dict):
+            raise ConfigError(f"{flag} {key}: {part!r} is inside a value that is not a "
+                              "mapping")
+        if last:
+            target[part] = value
+        else:
+            if target.get(part) is None:
+                target[part] = {}
+            target = target[part]
+    return content
+
+
+def _show(value) -> str:
+    """A value as the user wrote it (``null`` for None)."""
+    return "null" if value is None else repr(value)
+
+
 def _kind(value) -> str:
     if value is None:
         return "null"
@@ -184,7 +233,7 @@ def _convert(annotation, value, path: str):
         raise ConfigError(f"{label}: unsupported schema annotation {annotation}")
     if dataclasses.is_dataclass(annotation):
         if not isinstance(value, dict):
-            raise ConfigError(f"{label} = {value!r} must be a mapping of keys, got a "
+            raise ConfigError(f"{label} = {_show(value)} must be a mapping of keys, got a "
                               f"{_kind(value)}")
         hints = typing.get_type_hints(annotation)
         known = {f.name for f in dataclasses.fields(annotation) if f.init}
@@ -199,34 +248,34 @@ def _convert(annotation, value, path: str):
     if origin is list:
         (item_type,) = typing.get_args(annotation)
         if not isinstance(value, list):
-            raise ConfigError(f"{label} = {value!r} must be {_type_name(annotation)}, got a "
+            raise ConfigError(f"{label} = {_show(value)} must be {_type_name(annotation)}, got a "
                               f"{_kind(value)}")
         return [_convert(item_type, item, f"{path}[{index}]")
                 for index, item in enumerate(value)]
     if origin is dict:
         key_type, item_type = typing.get_args(annotation)
         if not isinstance(value, dict):
-            raise ConfigError(f"{label} = {value!r} must be a mapping, got a {_kind(value)}")
+            raise ConfigError(f"{label} = {_show(value)} must be a mapping, got a {_kind(value)}")
         return {str(key): _convert(item_type, item, f"{path}.{key}")
                 for key, item in value.items()}
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{label} = {value!r} must be a number, got a {_kind(value)}")
+            raise ConfigError(f"{label} = {_show(value)} must be a number, got a {_kind(value)}")
         return float(value)
     if annotation is int:
         if isinstance(value, float) and value.is_integer() and math.isfinite(value) \
                 and abs(value) < 2**53:
             return int(value)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{label} = {value!r} must be an integer, got a {_kind(value)}")
+            raise ConfigError(f"{label} = {_show(value)} must be an integer, got a {_kind(value)}")
         return value
     if annotation is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{label} = {value!r} must be a string, got a {_kind(value)}")
+            raise ConfigError(f"{label} = {_show(value)} must be a string, got a {_kind(value)}")
         return value
     if annotation is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{label} = {value!r} must be true or false, got a "
+            raise ConfigError(f"{label} = {_show(value)} must be true or false, got a "
                               f"{_kind(value)}")
         return value
     raise ConfigError(f"{label}: unsupported schema annotation {annotation}")

@@ -293,6 +293,7 @@ class Scenario:
         check_nonnegative("estimator.ambiguity_distance", e.ambiguity_distance, "m")
         check_positive("estimator.max_anchor_age", e.max_anchor_age, "s")
         self.simulation.check()
+        self.simulation.check_cost(c.period)
 
     def validate(self) -> ScenarioSetup:
         """Check every value, then build the robot, the controller's model and law and

@@ -24,6 +24,7 @@ replays and campaigns consume without calling back into the scenario.
 # No ``from __future__ import annotations``: yaml_dump_typed needs real annotations.
 import copy
 import math
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -100,6 +101,20 @@ def _finite(value) -> bool:
         return not isinstance(value, bool) and math.isfinite(float(value))
     except (TypeError, ValueError):
         return False
+
+
+def available_memory_bytes() -> float:
+    """Physical memory available now [bytes] (the total when the system does not say)."""
+    try:
+        pages = os.sysconf("SC_AVPHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        pages = -1
+    if pages <= 0:
+        try:
+            pages = os.sysconf("SC_PHYS_PAGES")
+        except (ValueError, OSError, AttributeError):
+            return math.inf
+    return float(pages) * os.sysconf("SC_PAGE_SIZE")
 
 
 # ----------------------------------------------------------------------------- sections
@@ -195,7 +210,8 @@ class SimulationSection:
     """``duration`` [s]; Drake's integrator (``integrator``, one of :data:`INTEGRATORS`),
     its target ``accuracy`` and ``max_step`` [s] (see :meth:`simulator_config`);
     divergence guards that stop the run with its log kept: ``max_joint_error_rad``,
-    ``max_torque_Nm``."""
+    ``max_torque_Nm``; ``max_steps``: the budget of integrator steps a run may need (see
+    :meth:`check_cost`; default 2,000,000, about 7 minutes at the paper run's speed)."""
 
     duration: float = 1.6
     integrator: str = "runge_kutta3"
@@ -203,8 +219,14 @@ class SimulationSection:
     max_step: float = 1e-3
     max_joint_error_rad: float = 1.0
     max_torque_Nm: float = 1e3
+    max_steps: int = 2_000_000
 
     MIN_MAX_STEP = 1e-6
+    #: Bytes one logged sample costs (about 45 float columns, logged, copied and written).
+    LOG_BYTES_PER_SAMPLE = 45 * 8 * 4
+    #: Integrator steps per second of wall time measured on the paper's run (order of
+    #: magnitude; only used to say how long a refused run would have taken).
+    STEPS_PER_WALL_SECOND = 5000.0
 
     def check(self):
         check_positive("simulation.duration", self.duration, "s")
@@ -216,6 +238,29 @@ class SimulationSection:
                                 f"smallest supported step {self.MIN_MAX_STEP:g} s")
         check_positive("simulation.max_joint_error_rad", self.max_joint_error_rad, "rad")
         check_positive("simulation.max_torque_Nm", self.max_torque_Nm, "N·m")
+        check_integer("simulation.max_steps", self.max_steps, 1, 10**12)
+
+    def check_cost(self, period: float):
+        """Refuse, before anything runs, a run whose cost exceeds the step budget
+        ``max_steps`` (at least ``duration / min(max_step, period)`` integrator steps) or
+        whose log cannot fit in half of this machine's available memory."""
+        step = min(self.max_step, period) if period > 0.0 else self.max_step
+        steps = self.duration / step
+        if steps > self.max_steps:
+            hours = steps / self.STEPS_PER_WALL_SECOND / 3600.0
+            raise ScenarioError(
+                f"simulation.duration = {self.duration:g} s at a step of {step:g} s is "
+                f"{steps:.3g} integrator steps (about {hours:.2g} h), over the budget "
+                f"simulation.max_steps = {self.max_steps}; raise simulation.max_steps to run "
+                "it anyway")
+        log_period = period if period > 0.0 else 1e-3
+        log_bytes = self.duration / log_period * self.LOG_BYTES_PER_SAMPLE
+        available = available_memory_bytes()
+        if log_bytes > 0.5 * available:
+            raise ScenarioError(
+                f"simulation.duration = {self.duration:g} s logged every {log_period:g} s "
+                f"needs about {log_bytes / 2**30:.3g} GiB, more than half of the "
+                f"{available / 2**30:.3g} GiB available on this machine")
 
     def simulator_config(self) -> SimulatorConfig:
         """Drake's ``SimulatorConfig`` of this section (applied with

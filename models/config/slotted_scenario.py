@@ -180,6 +180,7 @@ class SlottedScenario:
             check_blend_threshold(f"controller.{name} [m]", getattr(c, name))
         self.sensors.check(c.period)
         self.simulation.check()
+        self.simulation.check_cost(c.period)
         check_vector("robot.pivot", r.pivot, 2, "m")
         check_positive("robot.slot_inertia", r.slot_inertia, "kg·m²")
         check_positive("robot.slider_mass", r.slider_mass, "kg")

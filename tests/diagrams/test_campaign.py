@@ -259,9 +259,10 @@ def test_twenty_run_campaign_gives_the_same_csv_for_one_and_two_workers(tmp_path
     assert all(row["crossings"] == 1 and row["failure"] == "" for row in robust)
     assert max(row["peak_torque_Nm"] for row in robust) < 5.0
     assert min(row["peak_demanded_torque_Nm"] for row in classical) > 20.0
-    failed = [row for row in classical if row["failure"]]
-    assert failed, "expected classical runs to fail at the crossing"
-    for row in failed:
+    assert all(row["failure"] for row in rows if not row["success"])  # each says why
+    stopped = [row for row in classical if row["failure"].startswith("stopped at")]
+    assert stopped, "expected classical runs to be stopped at the crossing"
+    for row in stopped:
         assert not row["success"] and row["reason"]
         assert 0.25 < row["simulated_time_s"] < 0.45  # inside the crossing window
     # The summary counts what the table says.

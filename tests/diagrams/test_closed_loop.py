@@ -1,6 +1,7 @@
 """The paper's experiment end to end: robust CTC crosses twice, classical blows up, PD lags."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -56,7 +57,11 @@ def test_classical_ctc_blows_up_at_the_crossing(runs):
 @pytest.mark.slow
 def test_pd_crosses_with_much_larger_error(runs):
     pd, robust = runs["pd"].metrics, runs["robust"].metrics
-    assert pd["crossings"] == 2 and pd["failure"] is None
+    # PD crosses twice but misses the end of the return leg: the failure says so.
+    assert pd["crossings"] == 2 and not pd["success"]
+    assert re.fullmatch(r"leg 2 ended \d\.\d\d mm from its end point \(limit 5 mm\)",
+                        pd["failure"]), pd["failure"]
+    assert pd["leg_end_errors_m"][1] > 5e-3 >= pd["leg_end_errors_m"][0]
     assert pd["max_joint_error_rad"] > 5 * robust["max_joint_error_rad"]
     assert pd["rms_joint_error_rad"] > 5 * robust["rms_joint_error_rad"]
 

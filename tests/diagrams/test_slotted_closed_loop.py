@@ -234,7 +234,11 @@ def test_cli_runs_the_lpjts_scenario_and_writes_its_outputs(name, status, tmp_pa
     assert f"scenario {name!r}" in printed and "replay.html skipped" in printed
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["mechanism"] == "slotted_five_bar" and metrics["scenario"] == name
-    assert metrics["crossings"] == (1 if status == 0 else 0)
+    # The classical run is stopped just after the plant passed ρ = 0: its log ends with the
+    # state at the stop (one sample past the last periodic one), which has crossed.
+    assert metrics["crossings"] == 1
+    if status:
+        assert metrics["failure"].startswith(f"stopped at t = {metrics['simulated_time_s']:.4f}")
     assert metrics["success"] is (status == 0)
     header = (out / "log.csv").read_text().splitlines()[0].split(",")
     for column in ("t [s]", "rho [m]", "theta [rad]", "tau11 [N*m]", "demanded_tau21 [N*m]",
