@@ -83,7 +83,7 @@ def SingularityRobustComputedTorqueController_(T):
                                      q_ddot_d=q_ddot_d)
             return law_outputs(self, context, result.torque,
                                (result.sigma, result.sigma_s, result.inverse_condition),
-                               f"estimated state {state}, end-effector {end_effector}")
+                               lambda: f"estimated state {state}, end-effector {end_effector}")
 
     return Impl
 

@@ -49,13 +49,17 @@ def saturate(demand, torque_limit: float | None) -> np.ndarray:
                      if abs(value_of(v)) > limit else v for v in demand])
 
 
-def require_finite_torque(system, context, demand, inputs: str):
-    """Raise :class:`ControllerDivergenceError` (naming the block, time and ``inputs``)
-    unless every entry of ``demand`` is finite."""
+def require_finite_torque(system, context, demand, inputs):
+    """Raise :class:`ControllerDivergenceError` (naming the block, time and the inputs)
+    unless every entry of ``demand`` is finite. ``inputs``: a text, or a function
+    returning it (formatted only when the check fails: formatting arrays every tick costs
+    more than the law)."""
     if not all(math.isfinite(value_of(v)) for v in demand):
+        described = inputs() if callable(inputs) else inputs
+        name = system.get_name() or type(system).__name__
         raise ControllerDivergenceError(
-            f"{system.get_name()}: non-finite torque {demand} at t = "
-            f"{value_of(context.get_time()):.4f} s ({inputs})")
+            f"{name}: non-finite torque {[value_of(v) for v in demand]} at t = "
+            f"{value_of(context.get_time()):.4f} s ({described})")
 
 
 def declare_law_outputs(system, vector_type, outputs, compute, period: float):
@@ -108,9 +112,10 @@ def declare_sampled_law(system, vector_type, *, law, law_type, period, torque_li
                         system.period)
 
 
-def law_outputs(system, context, demand, diagnostics, inputs: str) -> np.ndarray:
+def law_outputs(system, context, demand, diagnostics, inputs) -> np.ndarray:
     """The output vector ``[τ (2), τ demanded (2), diagnostics...]``: ``demand`` checked
-    finite (the message names ``inputs``), saturated at the block's torque limit."""
+    finite (the message names ``inputs``, a text or a function returning it), saturated at
+    the block's torque limit."""
     require_finite_torque(system, context, demand, inputs)
     actuation = saturate(demand, system.torque_limit)
     zero = 0.0 * demand[0]

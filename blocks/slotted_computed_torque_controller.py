@@ -96,14 +96,17 @@ def SlottedComputedTorqueController_(T):
                                  rho_dot=passive[3], x=np.array(platform[:2]),
                                  x_dot=np.array(platform[2:]), q=np.array(joints[:2]),
                                  q_dot=np.array(joints[2:]))
-            details = f"joints {joints}, passive {passive}"
+
+            def details():
+                return f"joints {joints}, passive {passive}"
+
             try:
                 result = self.law.torque(state=state, q_d=desired[:2], q_dot_d=desired[2:],
                                          q_ddot_d=q_ddot_d)
             except ZeroDivisionError as error:
                 raise ControllerDivergenceError(
                     f"{self.get_name()}: {error} at t = {value_of(context.get_time()):.4f} s "
-                    f"({details})") from None
+                    f"({details()})") from None
             return law_outputs(self, context, result.torque,
                                (result.sigma_p, result.sigma_s, result.inverse_condition),
                                details)

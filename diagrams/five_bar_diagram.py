@@ -13,6 +13,7 @@ from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
 from diagrams.closed_loop import ClosedLoop, ClosedLoopRun, add_loggers, common_metrics
 from diagrams.multibody_five_bar import build_multibody_five_bar
+from diagrams.tvlqr import make_tvlqr_controller
 from models.config.scenario import Scenario
 from models.config.sections import ScenarioSetup
 
@@ -101,8 +102,12 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
         kernel_velocity=estimator_config.kernel_velocity,
         ambiguity_distance=estimator_config.ambiguity_distance,
         max_anchor_age=estimator_config.max_anchor_age))
-    controller = builder.AddNamedSystem("controller", SingularityRobustComputedTorqueController(
-        law=setup.law, period=period, torque_limit=setup.controller.torque_limit))
+    if setup.controller.kind == "tvlqr":
+        controller = builder.AddNamedSystem("controller", make_tvlqr_controller(setup))
+    else:
+        controller = builder.AddNamedSystem(
+            "controller", SingularityRobustComputedTorqueController(
+                law=setup.law, period=period, torque_limit=setup.controller.torque_limit))
     connect_five_bar_loop(builder, source=source, plant=plant, encoder=encoder,
                           estimator=estimator, controller=controller)
     loggers = add_loggers(builder, LOGGED_SIGNALS if log_signals else {},

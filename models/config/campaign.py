@@ -64,8 +64,13 @@ from pathlib import Path
 import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from models.config.scenario import SCENARIO_DIRECTORY, Scenario, ScenarioError, load_scenario
-from models.control.computed_torque import CONTROLLER_KINDS
+from models.config.scenario import (
+    CONTROLLER_KINDS,
+    SCENARIO_DIRECTORY,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+)
 
 CAMPAIGN_DIRECTORY = SCENARIO_DIRECTORY / "campaigns"
 

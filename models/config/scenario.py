@@ -34,7 +34,15 @@ from models.config.sections import (
     check_range,
     check_vector,
 )
-from models.control.computed_torque import CONTROLLER_KINDS, ControlLaw, JointGains
+from models.control.computed_torque import CONTROLLER_KINDS as LAW_KINDS
+from models.control.computed_torque import ControlLaw, JointGains
+from models.control.tvlqr import (
+    DEFAULT_HOLD_HORIZON,
+    DEFAULT_INPUT_WEIGHTS,
+    DEFAULT_STATE_WEIGHTS,
+    SOLVERS,
+    LqrWeights,
+)
 from models.estimation.forward_geometry import KERNEL_VELOCITY_SOURCES
 from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import Crossing, CrossingTrajectory, Leg, paper_legs
@@ -43,6 +51,8 @@ MECHANISM = "five_bar"
 SCENARIO_DIRECTORY = Path(__file__).resolve().parents[1] / "scenarios"
 PAPER_SCENARIO = SCENARIO_DIRECTORY / "paper.yaml"
 PLANT_KINDS = ("analytic", "multibody")
+#: ``controller.kind`` values: the computed-torque laws and the time-varying LQR.
+CONTROLLER_KINDS = (*LAW_KINDS, "tvlqr")
 #: Longest leg a scenario may plan [s] (the planner samples each leg finely).
 MAX_LEG_DURATION = 600.0
 MAX_LEGS = 100
@@ -195,13 +205,39 @@ class TrajectoryConfig:
 
 
 @dataclass
+class TvlqrConfig:
+    """``controller.kind: tvlqr`` (:mod:`models.control.tvlqr`): diagonal LQR weights
+    ``state_weights`` of Q on ``[x, y, ẋ, ẏ]`` [1/m², 1/m², s²/m², s²/m²] and
+    ``input_weights`` of R on ``τ`` [1/(N·m)²] (defaults: rest poles near the computed
+    torque's ω = 30 rad/s); ``solver``: riccati (SciPy) | drake
+    (``FiniteHorizonLinearQuadraticRegulator``); ``hold_horizon`` [s]: the horizon when
+    the reference is a held position."""
+
+    state_weights: list[float] = field(default_factory=lambda: list(DEFAULT_STATE_WEIGHTS))
+    input_weights: list[float] = field(default_factory=lambda: list(DEFAULT_INPUT_WEIGHTS))
+    solver: str = "riccati"
+    hold_horizon: float = DEFAULT_HOLD_HORIZON
+
+    def check(self):
+        try:
+            LqrWeights(state=tuple(self.state_weights), input=tuple(self.input_weights))
+        except (TypeError, ValueError) as error:
+            raise ScenarioError(f"controller.tvlqr: {error}") from None
+        check_choice("controller.tvlqr.solver", self.solver, SOLVERS)
+        check_positive("controller.tvlqr.hold_horizon", self.hold_horizon, "s")
+
+
+@dataclass
 class ControllerConfig(ControllerSection):
     """The five-bar's controller (:class:`models.config.sections.ControllerSection`):
-    ``kind`` robust | classical | pd; ``epsilon``/``epsilon_s``: thresholds of eqs.
-    (39)/(52), in (0, 0.5); the estimator's σ blend uses the same ``epsilon``."""
+    ``kind`` robust | classical | pd | tvlqr (the peer method, its weights in ``tvlqr``);
+    ``epsilon``/``epsilon_s``: thresholds of eqs. (39)/(52), in (0, 0.5); the
+    estimator's σ blend uses the same ``epsilon``, and ``tvlqr`` the robust law's for its
+    nominal torque."""
 
     epsilon: float = 0.1
     epsilon_s: float = 0.1
+    tvlqr: TvlqrConfig = field(default_factory=TvlqrConfig)
 
 
 @dataclass
@@ -287,6 +323,7 @@ class Scenario:
         c.check(CONTROLLER_KINDS)
         for name in ("epsilon", "epsilon_s"):
             check_blend_threshold(f"controller.{name}", getattr(c, name))
+        c.tvlqr.check()
         self.sensors.check(c.period)
         e = self.estimator
         check_choice("estimator.kernel_velocity", e.kernel_velocity, KERNEL_VELOCITY_SOURCES)
@@ -307,13 +344,14 @@ class Scenario:
         """The setup of this checked scenario for ``robot`` and ``trajectory`` (analysis
         uses it for a frictionless robot held at a point,
         :class:`models.planning.trajectory.HoldPosition`): the controller's model is
-        ``robot`` scaled by ``controller.model_scale``, the law this section's."""
+        ``robot`` scaled by ``controller.model_scale``, the law this section's (for
+        ``tvlqr``, the robust law: it gives the TVLQR's nominal torque)."""
         c = self.controller
         scale = c.model_scale
         model = robot.with_model_scale(inertia=scale.inertia, mass=scale.mass,
                                        friction=scale.friction)
         try:
-            law = ControlLaw(model=model, kind=c.kind,
+            law = ControlLaw(model=model, kind="robust" if c.kind == "tvlqr" else c.kind,
                              gains=JointGains.from_natural_frequency(c.natural_frequency,
                                                                      c.damping_ratio),
                              epsilon=c.epsilon, epsilon_s=c.epsilon_s,

@@ -3,6 +3,7 @@ documented."""
 
 import re
 
+import numpy as np
 import pytest
 
 from blocks.actuator_friction import FiveBarActuatorFriction
@@ -15,8 +16,10 @@ from blocks.slotted_five_bar_plant import SlottedFiveBarPlant
 from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
 from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
+from blocks.tvlqr_controller import TvlqrController
 from models.control.computed_torque import ControlLaw
 from models.control.lpjts import SlottedControlLaw
+from models.control.tvlqr import TvlqrSchedule
 from models.mechanisms.five_bar import FiveBar
 from models.mechanisms.slotted_five_bar import SlottedFiveBar
 from models.planning.lpjts_trajectory import ArchTrajectory
@@ -24,6 +27,8 @@ from models.planning.trajectory import paper_trajectory
 
 ROBOT = FiveBar.paper_prototype()
 SLOTTED = SlottedFiveBar.issue_prototype()
+SCHEDULE = TvlqrSchedule(step=0.001, gain=np.zeros((2, 2, 4)),
+                         state=np.array([[0.0, 0.15, 0.0, 0.0]] * 2), torque=np.zeros((2, 2)))
 
 
 def _ports_in_docstring(system_class):
@@ -65,6 +70,8 @@ BLOCKS = {
         law=ControlLaw(model=ROBOT), period=0.001),
     "controller_continuous": lambda: SingularityRobustComputedTorqueController(
         law=ControlLaw(model=ROBOT), period=0.0),
+    "tvlqr_sampled": lambda: TvlqrController(schedule=SCHEDULE, model=ROBOT, period=0.001),
+    "tvlqr_continuous": lambda: TvlqrController(schedule=SCHEDULE, model=ROBOT, period=0.0),
     "slotted_plant": lambda: SlottedFiveBarPlant(robot=SLOTTED),
     "slotted_source": lambda: SlottedFiveBarTrajectorySource(trajectory=ArchTrajectory(SLOTTED)),
     "slot_estimator_encoder": lambda: SlotStateEstimator(robot=SLOTTED),
@@ -102,6 +109,9 @@ FEEDTHROUGH = [
     ("controller_sampled", "estimated_state", "actuation", False),
     ("controller_continuous", "estimated_state", "actuation", True),
     ("controller_continuous", "desired_acceleration", "sigma", True),
+    ("tvlqr_sampled", "estimated_end_effector_state", "actuation", False),
+    ("tvlqr_continuous", "estimated_end_effector_state", "actuation", True),
+    ("tvlqr_continuous", "estimated_state", "inverse_condition", True),
     ("slotted_plant", "actuation", "joint_state", False),
     ("slotted_plant", "actuation", "passive_joint_state", False),
     ("slot_estimator_encoder", "measured_slot_state", "estimated_passive_joint_state", True),

@@ -113,7 +113,7 @@ TYPES = [
 VALUES = [
     # controller
     ("controller: {kind: adaptive}\n", r"controller\.kind = 'adaptive' is not one of "
-                                       r"\('robust', 'classical', 'pd'\)"),
+                                       r"\('robust', 'classical', 'pd', 'tvlqr'\)"),
     ("controller: {natural_frequency: 0.0}\n", r"controller\.natural_frequency = 0\.0 must be "
                                                r"positive and finite \[rad/s\]"),
     ("controller: {natural_frequency: -30.0}\n", r"controller\.natural_frequency = -30\.0"),
@@ -135,6 +135,12 @@ VALUES = [
     ("controller: {period: .nan}\n", r"controller\.period = nan must be ≥ 0 s"),
     ("controller: {period: 1.0e-9}\n", r"controller\.period = 1e-09 s is below the smallest "
                                        r"supported period 1e-05 s"),
+    ("controller: {kind: tvlqr, tvlqr: {solver: magic}}\n",
+     r"controller\.tvlqr\.solver = 'magic' is not one of \('riccati', 'drake'\)"),
+    ("controller: {tvlqr: {hold_horizon: 0.0}}\n",
+     r"controller\.tvlqr\.hold_horizon = 0\.0 must be positive"),
+    ("controller: {tvlqr: {state_weights: [1.0]}}\n", r"controller\.tvlqr: "),
+    ("controller: {tvlqr: {gain: 1}}\n", r"unknown key controller\.tvlqr\.gain"),
     ("controller: {torque_limit: 0.0}\n", r"controller\.torque_limit = 0\.0 must be positive"),
     ("controller: {torque_limit: -2.0}\n", r"controller\.torque_limit = -2\.0 must be positive"),
     ("controller: {torque_limit: .nan}\n", r"controller\.torque_limit = nan must be positive"),

@@ -60,6 +60,7 @@ def test_shipped_campaigns_load_and_expand_as_documented(path):
     kinds = campaign.kinds
     expected = {"smoke": (5, 2, ["robust", "classical"]),
                 "paper_robustness": (100, 1, ["robust", "classical", "pd"]),
+                "controller_comparison": (100, 1, ["robust", "tvlqr", "pd", "classical"]),
                 "epsilon_sweep": (20, 10, ["robust"])}[path.stem]
     samples, points, expected_kinds = expected
     assert campaign.runs == samples and kinds == expected_kinds
