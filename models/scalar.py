@@ -10,6 +10,7 @@ times faster than ``np.sqrt`` on a scalar); AutoDiffXd takes its own methods.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -126,3 +127,35 @@ def singular_values_2x2(a11, a12, a21, a22):
     minus_sq = frob2 - two_abs_det
     minus = sqrt(minus_sq) if value_of(minus_sq) > 0.0 else 0.0 * minus_sq
     return 0.5 * (plus + minus), 0.5 * (plus - minus)
+
+
+class Svd2x2(NamedTuple):
+    """Closed-form SVD ``A = U Σ Vᵀ`` of a 2×2 matrix (:func:`svd_2x2`).
+
+    ``e1_sq = e1²``; ``e1 ≥ e2 ≥ 0`` the singular values; ``(c, s)`` the right singular
+    vector ``v1`` of ``e1`` (``v2 = (−s, c)``, the kernel direction on a rank drop);
+    ``det`` = ``det A``.
+    """
+
+    e1_sq: object
+    e1: object
+    e2: object
+    c: object
+    s: object
+    det: object
+
+
+def svd_2x2(a11, a12, a21, a22) -> Svd2x2:
+    """SVD of ``[[a11, a12], [a21, a22]]`` from the eigen-decomposition of ``AᵀA``.
+
+    ``e1 = sqrt(λ_max(AᵀA))`` and ``e2 = |det A|/e1`` (accurate near a rank drop, where
+    ``sqrt(λ_min)`` would lose half the digits); ``v1`` is the eigenvector of
+    ``λ_max`` (:func:`symmetric_2x2_eigen`, continuous where the singular values differ).
+    Scalar-generic (float, AutoDiffXd); on floats about a microsecond.
+    """
+    det = a11 * a22 - a12 * a21
+    e1_sq, _, (c, s) = symmetric_2x2_eigen(a11 * a11 + a21 * a21, a11 * a12 + a21 * a22,
+                                           a12 * a12 + a22 * a22)
+    e1 = sqrt(e1_sq)
+    e2 = (det if value_of(det) >= 0.0 else -det) / e1
+    return Svd2x2(e1_sq, e1, e2, c, s, det)

@@ -1,22 +1,68 @@
 """The planar five-bar of Six et al. (2017): geometry, kinematics, singularities, dynamics.
 
-Conventions (``shared/DESIGN.md`` §3), horizontal plane, SI units:
+Conventions (SI units; the plane may be horizontal or vertical, gravity is a field):
 
 - Active joints ``q = (q11, q21)`` [rad]: absolute angles of the proximal links from the
-  x axis. Elbows ``E_i = A_i1 + l1_i (cos q_i, sin q_i)``. End-effector ``x = (x, y)`` [m]
-  with ``|x − E_i| = l2_i``.
+  x axis. Elbows ``E_i = A_i1 + l1_i u_i`` with ``u_i = (cos q_i, sin q_i)`` and
+  ``t_i = (−sin q_i, cos q_i)``. End-effector ``x = (x, y)`` [m] with ``|x − E_i| = l2_i``.
 - Loop closure ``h_i = ½(|x − E_i|² − l2_i²) = 0`` gives ``A ẋ + B q̇ = 0`` (eq. 1) with row
-  i of ``A`` equal to ``(x − E_i)ᵀ`` and ``B = diag(−l1_i (x − E_i)·(−sin q_i, cos q_i))``,
+  i of ``A`` equal to ``(x − E_i)ᵀ`` and ``B = diag(−l1_i (x − E_i)·t_i)``,
   and ``A ẍ + B q̈ + b = 0`` (eq. 26) with
-  ``b_i = |ẋ − l1_i q̇_i (−sin q_i, cos q_i)|² + l1_i q̇_i² (x − E_i)·(cos q_i, sin q_i)``.
+  ``b_i = |ẋ − l1_i q̇_i t_i|² + l1_i q̇_i² (x − E_i)·u_i``.
 - Working mode (inverse-geometry branch) ``w``:
   ``q_i = atan2(x − A_i1) + w_i acos((l1² + r² − l2²)/(2 l1 r))``; the paper uses ``(+1, −1)``.
   Assembly mode (forward-geometry branch): ``sign det A``. Crossing a Type 2 singularity
   flips the assembly mode; the working mode stays.
 - Type 2: ``det A = 0`` (distal links aligned), proximity ``1/κ(A)``. Type 1 (workspace
   boundary): ``B_ii = 0`` (proximal and distal link of arm i aligned).
-- Dynamics with the identified base parameters (eq. 56): ``τ = Z q̈ + f − Bᵀλ``,
-  ``Aᵀλ = m ẍ``, friction (eq. 58) ``f = f_c ⊙ sign(q̇) + f_off`` [N·m].
+
+Dynamics: the general model and its derivation
+----------------------------------------------
+
+Bodies: proximal link i (mass ``m1_i``, centre of mass at ``d1_i`` from ``A_i1`` along the
+link, inertia ``Z_i`` about the base joint, the field ``proximal_inertias``); distal link i
+(mass ``m2_i``, centre of mass at ``d2_i`` from the elbow, inertia ``I2_i`` about it; write
+``ρ_i = d2_i/l2_i`` and ``j_i = I2_i/l2_i²``); a load point mass ``m3`` at ``x``
+(``end_effector_mass``). Gravity is the vector ``g`` (``(0, −9.81)`` for a vertical plane).
+
+*Kinetic energy in (q, x).* The distal link is a rigid bar with end points ``E_i`` (speed
+``Ė_i = l1_i q̇_i t_i``) and ``x``; its centre of mass moves at ``(1 − ρ_i) Ė_i + ρ_i ẋ`` and
+its angular rate satisfies ``ω_i² l2_i² = |ẋ − Ė_i|²`` (the relative velocity of the ends of a
+bar of fixed length is perpendicular to it). So ``½ m2 |v_c|² + ½ I2 ω²`` is
+``½ α_i |Ė_i|² + γ_i Ė_i·ẋ + ½ β_i |ẋ|²`` with
+``α_i = m2_i (1 − ρ_i)² + j_i``, ``β_i = m2_i ρ_i² + j_i``, ``γ_i = m2_i ρ_i (1 − ρ_i) − j_i``
+(``α β − γ² = m2 j ≥ 0``: a positive bar), and
+
+    T(q, x, q̇, ẋ) = ½ q̇ᵀ M_qq q̇ + q̇ᵀ M_qx ẋ + ½ M_xx |ẋ|²,
+    M_qq = diag(Z_i + α_i l1_i²),  row i of M_qx = k_i t_iᵀ with k_i = γ_i l1_i,
+    M_xx = m3 + β_1 + β_2 (a scalar times the identity).
+
+*Potential energy.* ``V = −gᵀ Σ_i [m1_i (A_i1 + d1_i u_i) + m2_i ((1 − ρ_i) E_i + ρ_i x)]
+− m3 gᵀ x``, i.e. ``V = −gᵀ (Σ_i n_i u_i + m_g x) + const`` with first moments
+``n_i = m1_i d1_i + m2_i (1 − ρ_i) l1_i`` and ``m_g = m3 + Σ_i m2_i ρ_i``. Hence
+``g_q,i = ∂V/∂q_i = −n_i gᵀ t_i`` and ``g_x = ∂V/∂x = −m_g g``.
+
+*Equations of the tree with the loop cut at x* (Lagrange with the multiplier ``λ`` of
+``h = 0``, whose gradients are ``B`` in q and ``A`` in x; ``f`` the actuator friction):
+
+    τ + Bᵀλ = M_qq q̈ + M_qx ẍ + c_q + g_q + f,      c_q = 0,
+    Aᵀλ     = M_xq q̈ + M_xx ẍ + c_x + g_x,          c_x = −Σ_i k_i q̇_i² u_i
+
+(``∂T/∂q_i = −k_i q̇_i u_i·ẋ`` cancels the ``k_i ṫ_i·ẋ`` of ``d/dt ∂T/∂q̇_i``, so ``c_q = 0``;
+``d/dt ∂T/∂ẋ`` gives ``c_x``). The paper's robot (eq. 56) is the case ``m2 = I2 = 0``,
+``g = 0``: ``τ = Z q̈ + f − Bᵀλ``, ``Aᵀλ = m ẍ``.
+
+*Reduced dynamics in x* (regular through Type 2, ``B`` invertible away from Type 1): with
+``J = −B⁻¹A`` the loop closure gives ``q̇ = J ẋ`` and ``q̈ = J ẍ − B⁻¹b``. Premultiplying
+the q rows by ``Jᵀ`` and adding the x rows removes ``λ`` (``JᵀBᵀ + Aᵀ = 0``):
+
+    M(x) ẍ = Jᵀ(τ − f − g_q) + (Jᵀ M_qq + M_xq) B⁻¹ b − c_x − g_x,
+    M(x)   = M_xx I + Jᵀ M_qq J + Jᵀ M_qx + M_xq J,
+
+positive definite (``½ ẋᵀ M ẋ`` is the kinetic energy). For the paper's robot this is
+``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f) + Jᵀ Z B⁻¹ b``.
+
+Friction (eq. 58 plus a viscous term) ``f = f_c ⊙ sign(q̇) + f_off + f_v ⊙ q̇`` [N·m].
 
 Every method runs on floats and on ``AutoDiffXd`` (closed-form 2×2 algebra, see
 :mod:`models.scalar`); the arrays they return have dtype ``float`` or ``object``.
@@ -28,6 +74,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,7 +84,7 @@ from models.scalar import (
     cos,
     sin,
     sqrt,
-    symmetric_2x2_eigen,
+    svd_2x2,
     tanh,
     unpack2,
     value_of,
@@ -82,16 +129,45 @@ class Type2Measures:
     assembly_mode: int
 
 
+class LagrangianTerms(NamedTuple):
+    """Terms of the five-bar's (q, x) Lagrangian at one state (module docstring), scalars.
+
+    ``joint_inertia`` ``diag M_qq`` [kg·m²]; ``coupling`` ``M_qx`` row-major
+    ``(k_1 t_1x, k_1 t_1y, k_2 t_2x, k_2 t_2y)`` [kg·m]; ``platform_mass`` ``M_xx`` [kg]
+    (times the identity); ``platform_bias`` ``c_x + g_x`` [N]; ``joint_gravity`` ``g_q``
+    [N·m]. The tree's equations: ``τ_a = M_qq q̈ + M_qx ẍ + g_q + f`` and
+    ``w_x = M_xq q̈ + M_xx ẍ + c_x + g_x`` (``c_q = 0``).
+    """
+
+    joint_inertia: tuple
+    coupling: tuple
+    platform_mass: float
+    platform_bias: tuple
+    joint_gravity: tuple
+
+
 @dataclass(frozen=True)
 class FiveBar:
-    """A planar five-bar robot: geometry and identified base dynamic parameters.
+    """A planar five-bar robot: geometry and dynamic parameters (module docstring).
 
     Fields (SI units): ``base_joints`` rows ``A11``, ``A21`` [m]; ``proximal_lengths``
     ``l1_i`` [m]; ``distal_lengths`` ``l2_i`` [m]; ``working_mode`` ``(w1, w2)`` each ±1;
-    ``proximal_inertias`` ``(zz11R, zz21R)`` [kg·m²]; ``end_effector_mass`` ``m3R`` [kg];
-    ``coulomb_friction`` ``(fs11, fs21)`` [N·m]; ``friction_offsets`` ``(foff11, foff21)``
-    [N·m]; ``friction_smoothing_velocity`` [rad/s]: the plant replaces ``sign(q̇)`` by
-    ``tanh(q̇/v)`` with this ``v`` so integrators see a smooth right-hand side.
+    ``proximal_inertias`` ``Z_i`` (paper: ``zz11R, zz21R``) [kg·m²], the proximal links'
+    inertia about their base joint; ``end_effector_mass`` ``m3`` (paper: ``m3R``) [kg], the
+    load point mass at ``x``; ``coulomb_friction`` ``(fs11, fs21)`` [N·m];
+    ``friction_offsets`` ``(foff11, foff21)`` [N·m]; ``friction_smoothing_velocity``
+    [rad/s]: the plant replaces ``sign(q̇)`` by ``tanh(q̇/v)`` with this ``v`` so
+    integrators see a smooth right-hand side.
+
+    The general model's fields default to the paper's robot (whose base parameters
+    already lump the distal links into ``Z`` and ``m3``, in a horizontal plane):
+    ``proximal_masses`` ``m1_i`` [kg] and ``proximal_com_distances`` ``d1_i`` [m] from the
+    base joint (they only enter the potential energy: ``Z`` is about the joint);
+    ``distal_masses`` ``m2_i`` [kg], ``distal_com_distances`` ``d2_i`` [m] from the elbow and
+    ``distal_inertias`` ``I2_i`` [kg·m²] about the centre of mass; ``gravity`` ``g``
+    [m/s²] in the plane of the robot; ``viscous_friction`` ``f_v`` [N·m·s/rad] per actuated
+    joint; ``torque_limit`` [N·m] of the actuators (``None``: not stated), used by the
+    planner to refuse crossings no admissible acceleration can perform.
     """
 
     base_joints: tuple = ((-0.059, 0.0), (0.059, 0.0))
@@ -103,6 +179,14 @@ class FiveBar:
     coulomb_friction: tuple = (0.345, 0.430)
     friction_offsets: tuple = (0.0855, 0.0)
     friction_smoothing_velocity: float = 0.05
+    proximal_masses: tuple = (0.0, 0.0)
+    proximal_com_distances: tuple = (0.0, 0.0)
+    distal_masses: tuple = (0.0, 0.0)
+    distal_com_distances: tuple = (0.0, 0.0)
+    distal_inertias: tuple = (0.0, 0.0)
+    gravity: tuple = (0.0, 0.0)
+    viscous_friction: tuple = (0.0, 0.0)
+    torque_limit: float | None = None
 
     def __post_init__(self):
         setattr_ = object.__setattr__
@@ -118,8 +202,19 @@ class FiveBar:
             if min(values) <= 0.0:
                 raise ValueError(f"{name} must be positive, got {values}")
             setattr_(self, name, values)
-        for name in ("coulomb_friction", "friction_offsets"):
+        for name in ("coulomb_friction", "friction_offsets", "proximal_com_distances",
+                     "distal_com_distances", "gravity"):
             setattr_(self, name, _pair(getattr(self, name), name))
+        for name in ("proximal_masses", "distal_masses", "distal_inertias", "viscous_friction"):
+            values = _pair(getattr(self, name), name)
+            if min(values) < 0.0:
+                raise ValueError(f"{name} must be non-negative, got {values}")
+            setattr_(self, name, values)
+        if self.torque_limit is not None:
+            limit = float(self.torque_limit)
+            if not (math.isfinite(limit) and limit > 0.0):
+                raise ValueError(f"torque_limit must be positive [N·m], got {self.torque_limit}")
+            setattr_(self, "torque_limit", limit)
         if min(self.coulomb_friction) < 0.0:
             raise ValueError(f"coulomb_friction must be non-negative, got {self.coulomb_friction}")
         modes = _pair(self.working_mode, "working_mode")
@@ -150,18 +245,108 @@ class FiveBar:
             for arm, ((ax, ay), l1, l2) in enumerate(zip(rows, (l1a, l1b), (l2a, l2b),
                                                          strict=True))))
         setattr_(self, "_type1_scales", (l1a * l2a, l1b * l2b))
+        setattr_(self, "_dynamics_constants", self._lagrangian_constants())
+        # The paper's base-parameter model (eq. 56) keeps its short per-tick path.
+        mq1, mq2, k1, k2, _, n1, n2, m_g, gx, gy = self._dynamics_constants
+        setattr_(self, "is_point_mass_model",
+                 k1 == 0.0 and k2 == 0.0 and self.gravity == (0.0, 0.0)
+                 and mq1 == self.proximal_inertias[0] and mq2 == self.proximal_inertias[1]
+                 and m_g == self.end_effector_mass
+                 and sum(self.distal_masses) + sum(self.distal_inertias) == 0.0)
+        setattr_(self, "_has_viscous_friction", self.viscous_friction != (0.0, 0.0))
+
+    def _lagrangian_constants(self):
+        """``(M_qq,1, M_qq,2, k_1, k_2, M_xx, n_1, n_2, m_g, g_x, g_y)`` of the module
+        docstring's Lagrangian (constants of the robot)."""
+        out_q, out_k, out_n = [], [], []
+        m_xx = self.end_effector_mass
+        m_g = self.end_effector_mass
+        for arm in (0, 1):
+            l1, l2 = self.proximal_lengths[arm], self.distal_lengths[arm]
+            m2, d2, i2 = (self.distal_masses[arm], self.distal_com_distances[arm],
+                          self.distal_inertias[arm])
+            rho, j = d2 / l2, i2 / (l2 * l2)
+            alpha = m2 * (1.0 - rho) ** 2 + j
+            beta = m2 * rho * rho + j
+            gamma = m2 * rho * (1.0 - rho) - j
+            out_q.append(self.proximal_inertias[arm] + alpha * l1 * l1)
+            out_k.append(gamma * l1)
+            out_n.append(self.proximal_masses[arm] * self.proximal_com_distances[arm]
+                         + m2 * (1.0 - rho) * l1)
+            m_xx += beta
+            m_g += m2 * rho
+        return (*out_q, *out_k, m_xx, *out_n, m_g, *self.gravity)
+
+    @property
+    def joint_inertias(self) -> tuple[float, float]:
+        """``diag M_qq`` [kg·m²]: ``Z_i`` plus the distal links' share ``α_i l1_i²``."""
+        return self._dynamics_constants[0:2]
+
+    @property
+    def coupling_coefficients(self) -> tuple[float, float]:
+        """``k_i = γ_i l1_i`` [kg·m]: row i of ``M_qx`` is ``k_i t_iᵀ``."""
+        return self._dynamics_constants[2:4]
+
+    @property
+    def platform_mass(self) -> float:
+        """``M_xx = m3 + β_1 + β_2`` [kg] (the x block of the (q, x) mass matrix)."""
+        return self._dynamics_constants[4]
 
     # ----------------------------------------------------------------- construction
     @classmethod
     def paper_prototype(cls) -> FiveBar:
-        """The paper's robot (DESIGN.md §3): base joints at ±0.059 m, all links 0.09 m,
-        working mode (+1, −1), base parameters of §4.1, friction of eq. (58)."""
+        """The paper's robot: base joints at (∓0.059, 0) m, all links 0.09 m, working mode
+        (+1, −1), base parameters of §4.1 (distal links lumped into ``Z`` and ``m3``),
+        friction of eq. (58), horizontal plane."""
         return cls()
 
+    @classmethod
+    def vertical_prototype(cls) -> FiveBar:
+        """A five-bar in the vertical plane with real distal links: the robot of
+        Bordalba, Porta and Ros (IROS 2018), parameters published with their collocation
+        code. Base joints at (0, 0) and (0.12, 0) m; proximal links 0.20 m, 1.2093 kg,
+        centre of mass 0.11 m from the base joint, ``I_zz = 7.0e-3`` kg·m² about it (so
+        ``Z = 7.0e-3 + 1.2093·0.11²``); distal links 0.15 m, 0.8925 kg, centre of mass
+        0.0746 m from the elbow, ``I_zz = 2.3e-3`` kg·m²; a 0.5 kg load at the distal tip;
+        gravity 9.81 m/s² along −y; viscous friction 0.0176 N·m·s/rad on each actuated
+        joint, no Coulomb term; actuators ±2 N·m. Working mode (+1, −1): elbows outwards,
+        end-effector above the base."""
+        m1, d1, i1 = 1.2093, 0.11, 7.0e-3
+        z = i1 + m1 * d1 * d1
+        return cls(base_joints=((0.0, 0.0), (0.12, 0.0)), proximal_lengths=(0.20, 0.20),
+                   distal_lengths=(0.15, 0.15), working_mode=(1, -1),
+                   proximal_inertias=(z, z), end_effector_mass=0.5,
+                   coulomb_friction=(0.0, 0.0), friction_offsets=(0.0, 0.0),
+                   proximal_masses=(m1, m1), proximal_com_distances=(d1, d1),
+                   distal_masses=(0.8925, 0.8925), distal_com_distances=(0.0746, 0.0746),
+                   distal_inertias=(2.3e-3, 2.3e-3), gravity=(0.0, -9.81),
+                   viscous_friction=(0.0176, 0.0176), torque_limit=2.0)
+
+    @property
+    def proximal_com_inertias(self) -> tuple[float, float]:
+        """Proximal links' inertia about their centre of mass, ``Z_i − m1_i d1_i²``
+        [kg·m²]."""
+        return tuple(z - m * d * d for z, m, d in zip(
+            self.proximal_inertias, self.proximal_masses, self.proximal_com_distances,
+            strict=True))
+
+    def lumped_model(self) -> FiveBar:
+        """The paper's simplified model of this robot (eq. 56 form): each distal link's
+        mass moved to the end-effector point, its rotational inertia dropped, gravity
+        ignored; proximal links and friction kept. The paper's robot is its own."""
+        return replace(self, end_effector_mass=self.end_effector_mass + sum(self.distal_masses),
+                       distal_masses=(0.0, 0.0), distal_inertias=(0.0, 0.0),
+                       distal_com_distances=(0.0, 0.0), gravity=(0.0, 0.0))
+
     def with_model_scale(self, *, inertia=(1.0, 1.0), mass: float = 1.0,
-                         friction: float = 1.0) -> FiveBar:
-        """A copy whose dynamic parameters are scaled (a controller's imperfect model)."""
+                         friction: float = 1.0, link_mass: float = 1.0,
+                         center_of_mass: float = 1.0) -> FiveBar:
+        """A copy whose dynamic parameters are scaled (a controller's imperfect model):
+        ``inertia`` per joint on ``Z``, ``mass`` on the load ``m3``, ``friction`` on every
+        friction coefficient, ``link_mass`` on the links' masses ``m1, m2`` and the distal
+        inertias ``I2``, ``center_of_mass`` on the centre-of-mass distances ``d1, d2``."""
         inertia = _pair(inertia, "inertia scale")
+        link_mass, center_of_mass = float(link_mass), float(center_of_mass)
         return replace(
             self,
             proximal_inertias=tuple(z * s for z, s in zip(self.proximal_inertias, inertia,
@@ -169,6 +354,13 @@ class FiveBar:
             end_effector_mass=self.end_effector_mass * float(mass),
             coulomb_friction=tuple(c * float(friction) for c in self.coulomb_friction),
             friction_offsets=tuple(c * float(friction) for c in self.friction_offsets),
+            viscous_friction=tuple(c * float(friction) for c in self.viscous_friction),
+            proximal_masses=tuple(m * link_mass for m in self.proximal_masses),
+            distal_masses=tuple(m * link_mass for m in self.distal_masses),
+            distal_inertias=tuple(i * link_mass for i in self.distal_inertias),
+            proximal_com_distances=tuple(d * center_of_mass
+                                         for d in self.proximal_com_distances),
+            distal_com_distances=tuple(d * center_of_mass for d in self.distal_com_distances),
         )
 
     DYNAMIC_PARAMETER_NAMES = ("zz11R", "zz21R", "m3R", "fs11", "fs21", "foff11", "foff21",
@@ -403,12 +595,7 @@ class FiveBar:
     def type2_measures(self, x, q) -> Type2Measures:
         """det A, singular values, ``1/κ(A)``, kernel and admissible directions."""
         r1x, r1y, r2x, r2y, _, _ = self.arm_terms(x, q)
-        det = r1x * r2y - r1y * r2x
-        lam_max, _, (c, s) = symmetric_2x2_eigen(r1x * r1x + r2x * r2x,
-                                                 r1x * r1y + r2x * r2y,
-                                                 r1y * r1y + r2y * r2y)
-        e_max = sqrt(lam_max)
-        e_min = (det if value_of(det) >= 0.0 else -det) / e_max
+        _, e_max, e_min, c, s, det = svd_2x2(r1x, r1y, r2x, r2y)
         admissible = np.array([c, s])
         if value_of(c * r1x + s * r1y) < 0.0:  # orient from elbow 1 towards elbow 2
             admissible = -admissible
@@ -531,22 +718,57 @@ class FiveBar:
         (c1, c2), (o1, o2) = self.coulomb_friction, self.friction_offsets
         if v > 0.0:
             if type(qd0) is float and type(qd1) is float:
-                return c1 * _tanh(qd0 / v) + o1, c2 * _tanh(qd1 / v) + o2
-            return c1 * tanh(qd0 / v) + o1, c2 * tanh(qd1 / v) + o2
-        s1 = np.sign(value_of(qd0))
-        s2 = np.sign(value_of(qd1))
-        return c1 * s1 + o1 + 0.0 * qd0, c2 * s2 + o2 + 0.0 * qd1
+                f1, f2 = c1 * _tanh(qd0 / v) + o1, c2 * _tanh(qd1 / v) + o2
+            else:
+                f1, f2 = c1 * tanh(qd0 / v) + o1, c2 * tanh(qd1 / v) + o2
+        else:
+            s1 = np.sign(value_of(qd0))
+            s2 = np.sign(value_of(qd1))
+            f1, f2 = c1 * s1 + o1 + 0.0 * qd0, c2 * s2 + o2 + 0.0 * qd1
+        if self._has_viscous_friction:
+            v1, v2 = self.viscous_friction
+            return f1 + v1 * qd0, f2 + v2 * qd1
+        return f1, f2
+
+    def lagrangian_terms(self, q, q_dot) -> LagrangianTerms:
+        """The (q, x) Lagrangian's terms at joint angles ``q`` and rates ``q̇`` (module
+        docstring): the tree's equations ``τ + Bᵀλ = M_qq q̈ + M_qx ẍ + g_q + f`` and
+        ``Aᵀλ = M_xq q̈ + M_xx ẍ + c_x + g_x``. See :class:`LagrangianTerms`."""
+        q0, q1 = unpack2(q)
+        qd0, qd1 = unpack2(q_dot)
+        return self.lagrangian_scalars(q0, q1, qd0, qd1)
+
+    def lagrangian_scalars(self, q0, q1, qd0, qd1) -> LagrangianTerms:
+        """:meth:`lagrangian_terms` on scalars (the per-tick path)."""
+        mq1, mq2, k1, k2, m_xx, n1, n2, m_g, gx, gy = self._dynamics_constants
+        if type(q0) is float and type(q1) is float:
+            c1, s1, c2, s2 = _cos(q0), _sin(q0), _cos(q1), _sin(q1)
+        else:
+            c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
+        w1, w2 = k1 * qd0 * qd0, k2 * qd1 * qd1
+        return LagrangianTerms(
+            joint_inertia=(mq1, mq2),
+            coupling=(-k1 * s1, k1 * c1, -k2 * s2, k2 * c2),
+            platform_mass=m_xx,
+            platform_bias=(-w1 * c1 - w2 * c2 - m_g * gx, -w1 * s1 - w2 * s2 - m_g * gy),
+            joint_gravity=(-n1 * (-gx * s1 + gy * c1), -n2 * (-gx * s2 + gy * c2)))
 
     def mass_matrix(self, x, q=None) -> np.ndarray:
-        """Inertia in end-effector coordinates ``M_x = m I + Jᵀ Z J``, ``J = −B⁻¹A``
-        [kg]; positive definite away from Type 1, regular through Type 2."""
+        """Inertia in end-effector coordinates [kg], ``M = M_xx I + Jᵀ M_qq J + Jᵀ M_qx +
+        M_xq J`` with ``J = −B⁻¹A`` (paper's robot: ``m I + Jᵀ Z J``); positive definite away
+        from Type 1, regular through Type 2."""
+        q = self.inverse_geometry(x) if q is None else q
         jac = self.inverse_geometry_jacobian(x, q)
-        z = np.diag(self.proximal_inertias)
-        return self.end_effector_mass * np.eye(2) + jac.T @ z @ jac
+        terms = self.lagrangian_terms(q, (0.0, 0.0))
+        k = np.array(terms.coupling).reshape(2, 2)
+        return (terms.platform_mass * np.eye(2) + jac.T @ np.diag(terms.joint_inertia) @ jac
+                + jac.T @ k + k.T @ jac)
 
     def forward_dynamics(self, x, x_dot, tau, type1_margin: float = 0.0) -> np.ndarray:
         """End-effector acceleration ``ẍ`` [m/s²] for joint torques ``tau`` [N·m]:
-        ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f(q̇)) + Jᵀ Z B⁻¹ b`` with the smoothed friction.
+        ``M ẍ = Jᵀ(τ − f − g_q) + (Jᵀ M_qq + M_xq) B⁻¹ b − c_x − g_x`` (module docstring;
+        paper's robot: ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f) + Jᵀ Z B⁻¹ b``) with the smoothed
+        friction.
 
         Regular through Type 2 singularities. Raises :class:`Type1SingularityError` at a
         Type 1 singularity (``B_ii = 0``, or within ``type1_margin`` of it, measured as in
@@ -565,22 +787,41 @@ class FiveBar:
         bias1, bias2 = self._velocity_bias(c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd1,
                                            qd2)
         f1, f2 = self._friction(qd1, qd2)
-        z1, z2 = self.proximal_inertias
-        m = self.end_effector_mass
-        # Joint-space generalized force: τ − f + Z B⁻¹ b, mapped by Jᵀ.
-        g1 = tau0 - f1 + z1 * bias1 / b11
-        g2 = tau1 - f2 + z2 * bias2 / b22
-        rhs1, rhs2 = j11 * g1 + j21 * g2, j12 * g1 + j22 * g2
-        m11 = m + z1 * j11 * j11 + z2 * j21 * j21
-        m12 = z1 * j11 * j12 + z2 * j21 * j22
-        m22 = m + z1 * j12 * j12 + z2 * j22 * j22
+        if self.is_point_mass_model:
+            z1, z2 = self.proximal_inertias
+            m = self.end_effector_mass
+            # Joint-space generalized force: τ − f + Z B⁻¹ b, mapped by Jᵀ.
+            g1 = tau0 - f1 + z1 * bias1 / b11
+            g2 = tau1 - f2 + z2 * bias2 / b22
+            rhs1, rhs2 = j11 * g1 + j21 * g2, j12 * g1 + j22 * g2
+            m11 = m + z1 * j11 * j11 + z2 * j21 * j21
+            m12 = z1 * j11 * j12 + z2 * j21 * j22
+            m22 = m + z1 * j12 * j12 + z2 * j22 * j22
+        else:
+            mq1, mq2, k1, k2, m_xx, n1, n2, m_g, gx, gy = self._dynamics_constants
+            beta1, beta2 = bias1 / b11, bias2 / b22  # B⁻¹ b
+            # Rows of M_qx: k_i t_iᵀ, t_i = (−sin q_i, cos q_i).
+            t1x, t1y, t2x, t2y = -k1 * s1, k1 * c1, -k2 * s2, k2 * c2
+            g1 = tau0 - f1 + n1 * (-gx * s1 + gy * c1) + mq1 * beta1  # τ − f − g_q + M_qq B⁻¹b
+            g2 = tau1 - f2 + n2 * (-gx * s2 + gy * c2) + mq2 * beta2
+            w1, w2 = k1 * qd1 * qd1, k2 * qd2 * qd2  # −c_x = Σ k_i q̇_i² u_i
+            rhs1 = (j11 * g1 + j21 * g2 + t1x * beta1 + t2x * beta2 + w1 * c1 + w2 * c2
+                    + m_g * gx)
+            rhs2 = (j12 * g1 + j22 * g2 + t1y * beta1 + t2y * beta2 + w1 * s1 + w2 * s2
+                    + m_g * gy)
+            m11 = m_xx + mq1 * j11 * j11 + mq2 * j21 * j21 + 2.0 * (j11 * t1x + j21 * t2x)
+            m12 = (mq1 * j11 * j12 + mq2 * j21 * j22 + j11 * t1y + j21 * t2y + j12 * t1x
+                   + j22 * t2x)
+            m22 = m_xx + mq1 * j12 * j12 + mq2 * j22 * j22 + 2.0 * (j12 * t1y + j22 * t2y)
         det = m11 * m22 - m12 * m12
         return np.array([(m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det])
 
     def inverse_dynamics(self, x, x_dot, x_ddot, smoothing_velocity: float | None = None):
-        """Classical inverse dynamics (eqs. 12/56) [N·m] for a planned end-effector motion:
-        ``τ = Z q̈ + f(q̇) − Bᵀλ`` with ``Aᵀλ = m ẍ``. Undefined on the Type 2 locus unless
-        the criterion holds; this form divides by ``det A`` and raises there."""
+        """Classical inverse dynamics (eq. 12) [N·m] for a planned end-effector motion:
+        ``τ = τ_a − Bᵀλ`` with ``Aᵀλ = w_x``, the tree's terms ``τ_a = M_qq q̈ + M_qx ẍ +
+        g_q + f(q̇)`` and ``w_x = M_xq q̈ + M_xx ẍ + c_x + g_x`` (paper's robot, eq. 56:
+        ``τ = Z q̈ + f − Bᵀλ``, ``Aᵀλ = m ẍ``). Undefined on the Type 2 locus unless the
+        criterion holds; this form divides by ``det A`` and raises there."""
         q = self.inverse_geometry(x)
         q_dot = self.joint_velocity(x, q, x_dot)
         q_ddot = self.joint_acceleration(x, q, x_dot, q_dot, x_ddot)
@@ -589,18 +830,42 @@ class FiveBar:
         if value_of(det) == 0.0:
             raise ValueError(f"classical inverse dynamics is undefined on the Type 2 locus "
                              f"(det A = 0 at x = {np.asarray(x, dtype=float)})")
-        m = self.end_effector_mass
-        w1, w2 = m * x_ddot[0], m * x_ddot[1]
+        terms = self.lagrangian_terms(q, q_dot)
+        (mq1, mq2), (t1x, t1y, t2x, t2y) = terms.joint_inertia, terms.coupling
+        m_xx, (h1, h2), (gq1, gq2) = terms.platform_mass, terms.platform_bias, terms.joint_gravity
+        w1 = t1x * q_ddot[0] + t2x * q_ddot[1] + m_xx * x_ddot[0] + h1
+        w2 = t1y * q_ddot[0] + t2y * q_ddot[1] + m_xx * x_ddot[1] + h2
         # λ = A⁻ᵀ w.
         lam1, lam2 = (r2y * w1 - r2x * w2) / det, (r1x * w2 - r1y * w1) / det
         f1, f2 = self.friction_terms(q_dot, smoothing_velocity)
-        z1, z2 = self.proximal_inertias
-        return np.array([z1 * q_ddot[0] + f1 - b11 * lam1, z2 * q_ddot[1] + f2 - b22 * lam2])
+        return np.array([mq1 * q_ddot[0] + t1x * x_ddot[0] + t1y * x_ddot[1] + gq1 + f1
+                         - b11 * lam1,
+                         mq2 * q_ddot[1] + t2x * x_ddot[0] + t2y * x_ddot[1] + gq2 + f2
+                         - b22 * lam2])
 
     def kinetic_energy(self, x, x_dot):
-        """``½ ẋᵀ M_x ẋ`` [J]."""
+        """``½ ẋᵀ M ẋ`` [J]."""
         x_dot = np.asarray(x_dot)
         return 0.5 * x_dot @ self.mass_matrix(x) @ x_dot
+
+    def potential_energy(self, x, q=None):
+        """Gravity's potential ``V = −gᵀ Σ_bodies m p_c`` [J] (zero at the base-joint level
+        for ``g`` along −y; 0 without gravity)."""
+        q = self.inverse_geometry(x) if q is None else q
+        (a1x, a1y), (a2x, a2y) = self.base_joints
+        gx, gy = self.gravity
+        total = 0.0 * x[0]
+        elbows = self.elbows(q)
+        for arm, (ax, ay) in enumerate(((a1x, a1y), (a2x, a2y))):
+            m1, d1 = self.proximal_masses[arm], self.proximal_com_distances[arm]
+            m2, rho = (self.distal_masses[arm],
+                       self.distal_com_distances[arm] / self.distal_lengths[arm])
+            ux, uy = cos(q[arm]), sin(q[arm])
+            ex, ey = elbows[arm]
+            px = m1 * (ax + d1 * ux) + m2 * ((1.0 - rho) * ex + rho * x[0])
+            py = m1 * (ay + d1 * uy) + m2 * ((1.0 - rho) * ey + rho * x[1])
+            total = total - (gx * px + gy * py)
+        return total - self.end_effector_mass * (gx * x[0] + gy * x[1])
 
 
 def _split_polylines(points) -> list[np.ndarray]:

@@ -10,6 +10,7 @@ from models.control.computed_torque import ControlLaw, five_bar_torque
 from models.mechanisms.five_bar import FiveBar
 
 ROBOTS = {
+    "vertical": FiveBar.vertical_prototype(),
     "paper": FiveBar.paper_prototype(),
     "asymmetric": FiveBar(base_joints=((-0.05, 0.01), (0.07, 0.0)), proximal_lengths=(0.1, 0.08),
                           distal_lengths=(0.09, 0.1), working_mode=(-1, 1)),
