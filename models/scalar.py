@@ -154,8 +154,20 @@ def svd_2x2(a11, a12, a21, a22) -> Svd2x2:
     Scalar-generic (float, AutoDiffXd); on floats about a microsecond.
     """
     det = a11 * a22 - a12 * a21
+    if type(a11) is float and type(a12) is float and type(a21) is float and type(a22) is float:
+        # Fast path, the operations of symmetric_2x2_eigen inlined (same floats).
+        p, r, t = a11 * a11 + a21 * a21, a11 * a12 + a21 * a22, a12 * a12 + a22 * a22
+        half_gap = math.sqrt(0.25 * (p - t) * (p - t) + r * r)
+        angle = 0.5 * math.atan2(2.0 * r, p - t)
+        e1_sq = 0.5 * (p + t) + half_gap
+        e1 = math.sqrt(e1_sq)
+        return _new_tuple(Svd2x2, (e1_sq, e1, (det if det >= 0.0 else -det) / e1,
+                                   math.cos(angle), math.sin(angle), det))
     e1_sq, _, (c, s) = symmetric_2x2_eigen(a11 * a11 + a21 * a21, a11 * a12 + a21 * a22,
                                            a12 * a12 + a22 * a22)
     e1 = sqrt(e1_sq)
     e2 = (det if value_of(det) >= 0.0 else -det) / e1
     return Svd2x2(e1_sq, e1, e2, c, s, det)
+
+
+_new_tuple = tuple.__new__

@@ -1,24 +1,39 @@
 """Joint-space computed-torque laws for the five-bar (Six et al. 2017, §3-§4).
 
-Three laws share one signature (:func:`five_bar_torque`), selected by ``kind``:
+The robot's model is the five-bar as a tree cut at the end-effector (see
+:mod:`models.mechanisms.five_bar`): with the commanded joint acceleration ``q̈ = u``,
+
+    τ_a = M_qq u + M_qx ẍ + g_q + f(q̇_d),     w_x = M_xq u + M_xx ẍ + c_x + g_x,
+
+``M_qq`` diagonal, row i of ``M_qx`` ``k_i t_iᵀ``, ``M_xx = m I`` a scalar ``m``; ``c_x`` uses
+the measured ``q̇`` (like the loop-closure bias ``b``). The paper's robot (eq. 56) is the
+case ``M_qq = Z``, ``M_qx = 0``, ``m = m3R``, ``c_x = g_x = g_q = 0``, and takes a shorter
+path with the same formulas. Three laws share one signature (:func:`five_bar_torque`),
+selected by ``kind``:
 
 - ``"robust"`` — the paper's contribution. With ``A = U Σ Vᵀ`` (closed-form 2×2 SVD,
-  ``v1, v2`` right singular vectors, ``e1 ≥ e2``), ``1/κ = e2/e1``,
-  ``σ = σ(1/κ, ε)``, ``σ_s = σ(1/κ, ε_s)`` (eqs. 39, 52):
+  :func:`models.scalar.svd_2x2`; ``v1, v2`` right singular vectors, ``e1 ≥ e2``),
+  ``1/κ = e2/e1``, ``σ = σ(1/κ, ε)``, ``σ_s = σ(1/κ, ε_s)`` (eqs. 39, 52):
 
-  * platform acceleration, eq. (38) with ``M_ax = m I``, ``c_ax = 0``:
-    ``ẍ = −[v1v1ᵀ/e1² + (σ/e2² + (1 − σ)/(e2² + m²)) v2v2ᵀ] Aᵀ (B u + b)``
-    (the blend of ``A⁻¹ = (AᵀA)⁻¹Aᵀ`` and ``Ae⁺ = (AᵀA + m² v2v2ᵀ)⁻¹Aᵀ``; no division by
-    ``e2`` when ``σ = 0``);
-  * wrench, eq. (60): ``w_T2 = J_T2ᵀ (Z u + f(q̇_d)) − m ẍ``, ``J_T2 = B⁻¹A``;
+  * platform acceleration, eq. (38): the blend ``σ ẍ_classical + (1 − σ) ẍ_extended`` of
+    ``ẍ_classical = −A⁻¹(B u + b)`` (26) and the least-squares solution of the extended
+    loop closure (35) ``[A; ẋ_sᵀ M_ax] ẍ = −[B u + b; ẋ_sᵀ c_ax]`` with ``ẋ_s = v2``; its
+    last row is the criterion ``v2ᵀ w_x = 0`` (eq. 34) of the full model, so
+    ``M_ax = M_xx = m I`` and ``c_ax = M_xq u + c_x + g_x`` (0 for the paper's robot). In the
+    singular basis: ``v1ᵀẍ = −v1ᵀAᵀ(Bu + b)/e1²`` and
+    ``v2ᵀẍ = −σ p2/e2² − (1 − σ)(p2 + m v2ᵀc_ax)/(e2² + m²)`` with ``p2 = v2ᵀAᵀ(Bu + b)``
+    (no division by ``e2`` when ``σ = 0``);
+  * wrench, eq. (60) with the full terms: ``w_T2 = J_T2ᵀ τ_a − w_x``, ``J_T2 = B⁻¹A``
+    (paper's robot: ``J_T2ᵀ (Z u + f) − m ẍ``);
   * projected solve of ``J_T2ᵀ τ = w_T2`` (eqs. 49-52):
     ``τ = B A [v1v1ᵀ/e1² + σ_s v2v2ᵀ/e2²] w_T2`` — the ``v2`` component of ``Vᵀ w_T2`` is
     scaled by ``σ_s`` and dropped (not divided) when ``σ_s = 0``. This is the continuous
     limit of eqs. (49)-(52); see :func:`models.control.generic.projected_type2_torque`.
-- ``"classical"`` — classical CTC, eq. (12)/(56) with ``A⁻¹`` everywhere (explicit 2×2
-  adjugate inverse, no projection). Blows up near a Type 2 singularity.
-- ``"pd"`` — decentralized PD with friction compensation, ``τ = Z(Kd ė + Kp e) + f(q̇_d)``
-  (the feed-forward ``q̈_d`` and the coupling are left out).
+- ``"classical"`` — classical CTC, eq. (12) with ``A⁻¹`` everywhere (explicit 2×2
+  adjugate inverse, no projection): ``ẍ = −A⁻¹(Bu + b)``, ``τ = B A⁻ᵀ w_T2``. Blows up near
+  a Type 2 singularity.
+- ``"pd"`` — decentralized PD with friction compensation, ``τ = M_qq(Kd ė + Kp e) +
+  f(q̇_d)`` (the feed-forward ``q̈_d``, the coupling and gravity are left out).
 
 Units: angles [rad], lengths [m], torques [N·m]. Friction is evaluated on the *desired*
 joint velocity (the sign of a measured one chatters at rest). All functions are
@@ -35,7 +50,7 @@ import numpy as np
 
 from models.control.generic import check_threshold, proximity_blend
 from models.mechanisms.five_bar import FiveBar
-from models.scalar import sqrt, symmetric_2x2_eigen, unpack2, value_of
+from models.scalar import svd_2x2, unpack2, value_of
 
 CONTROLLER_KINDS = ("robust", "classical", "pd")
 
@@ -98,36 +113,37 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
     """Torque of the selected law at the estimated state ``(x, ẋ, q, q̇)`` for commanded
     joint acceleration ``u`` (eq. 55) and desired joint velocity ``q̇_d`` (friction).
 
-    For ``kind="pd"`` pass ``u = Kd ė + Kp e`` (no feed-forward): the law is ``Z u + f``.
+    For ``kind="pd"`` pass ``u = Kd ė + Kp e`` (no feed-forward): the law is ``M_qq u + f``.
+    The robot's model (:class:`~models.mechanisms.five_bar.FiveBar`) decides the terms: the
+    paper's point-mass model takes the short path (``M_qx = 0``, ``M_xx = m``, no gravity),
+    any other the full (q, x) Lagrangian of the module docstring.
     """
     # Vectors unpacked once into scalars (Python floats for float arrays: fast arithmetic).
     x0, x1 = unpack2(x)
-    xd0, xd1 = unpack2(x_dot)
     q0, q1 = unpack2(q)
+    xd0, xd1 = unpack2(x_dot)
     qd0, qd1 = unpack2(q_dot)
     u0, u1 = unpack2(u)
-    qdd0, qdd1 = unpack2(q_dot_d)
-    return _torque(robot, kind, x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, qdd0, qdd1,
-                   epsilon, epsilon_s, friction_smoothing_velocity)
-
-
-def _torque(robot: FiveBar, kind, x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, qdd0, qdd1,
-            epsilon, epsilon_s, friction_smoothing_velocity) -> ComputedTorque:
-    """:func:`five_bar_torque` on scalars (``qdd`` = desired joint velocity ``q̇_d``)."""
-    z1, z2 = robot.proximal_inertias
-    f1, f2 = robot._friction(qdd0, qdd1, friction_smoothing_velocity)
-    m = robot.end_effector_mass
-    r1x, r1y, r2x, r2y, b11, b22, bias1, bias2 = robot._loop_terms(x0, x1, q0, q1, xd0, xd1,
-                                                                   qd0, qd1)
-    det = r1x * r2y - r1y * r2x
-    lam_max, _, (c, s) = symmetric_2x2_eigen(r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y,
-                                             r1y * r1y + r2y * r2y)
-    e1_sq = lam_max
-    e1 = sqrt(e1_sq)
-    e2 = (det if value_of(det) >= 0.0 else -det) / e1  # accurate near the locus
+    v0, v1 = unpack2(q_dot_d)
+    f1, f2 = robot.friction_scalars(v0, v1, friction_smoothing_velocity)
+    r1x, r1y, r2x, r2y, b11, b22, bias1, bias2 = robot.loop_closure_scalars(
+        x0, x1, q0, q1, xd0, xd1, qd0, qd1)
+    e1_sq, e1, e2, c, s, det = svd_2x2(r1x, r1y, r2x, r2y)
     inverse_condition = e2 / e1
+    coupled = not robot.is_point_mass_model
+    if coupled:
+        terms = robot.lagrangian_scalars(q0, q1, qd0, qd1)
+        (mq1, mq2), (k1x, k1y, k2x, k2y) = terms.joint_inertia, terms.coupling
+        m, (h1, h2), (gq1, gq2) = terms.platform_mass, terms.platform_bias, terms.joint_gravity
+        # τ_a and w_x without their ẍ terms: M_qq u + g_q + f and M_xq u + c_x + g_x.
+        ta1, ta2 = mq1 * u0 + gq1 + f1, mq2 * u1 + gq2 + f2
+        wx1, wx2 = k1x * u0 + k2x * u1 + h1, k1y * u0 + k2y * u1 + h2
+    else:
+        mq1, mq2 = robot.proximal_inertias
+        m = robot.end_effector_mass
+        ta1, ta2 = mq1 * u0 + f1, mq2 * u1 + f2
     if kind == "pd":  # no model inversion; 1/κ and the kernel reported as diagnostics
-        return ComputedTorque(np.array([z1 * u0 + f1, z2 * u1 + f2]), 1.0, 1.0,
+        return ComputedTorque(np.array([mq1 * u0 + f1, mq2 * u1 + f2]), 1.0, 1.0,
                               inverse_condition, np.array([-s, c]),
                               np.array([math.nan, math.nan]), 0.0 * u0)
     if value_of(b11) == 0.0 or value_of(b22) == 0.0:
@@ -141,40 +157,49 @@ def _torque(robot: FiveBar, kind, x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, qd
         # ẍ = −A⁻¹ (B u + b), adjugate form.
         xdd1 = -(r2y * g1 - r1y * g2) / det
         xdd2 = -(r1x * g2 - r2x * g1) / det
-        w1, w2 = _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, z1 * u0 + f1, z2 * u1 + f2,
-                               m, xdd1, xdd2)
+        sigma = sigma_s = 1.0
+    elif kind == "robust":
+        sigma = proximity_blend(inverse_condition, epsilon)
+        sigma_s = proximity_blend(inverse_condition, epsilon_s)
+        # Aᵀ (B u + b) in the right singular basis, then the blend (38) of A⁻¹ and of the
+        # extended system (35) [A; M_xx v2ᵀ] ẍ = −[B u + b; v2ᵀ(M_xq u + c_x + g_x)].
+        h1_, h2_ = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2
+        p1, p2 = c * h1_ + s * h2_, -s * h1_ + c * h2_  # v1ᵀh, v2ᵀh
+        e2_sq = e2 * e2
+        k2 = 1.0 / (e2_sq + m * m)
+        if coupled:
+            extended = k2 * (p2 + m * (-s * wx1 + c * wx2))
+            a2 = (sigma * p2 / e2_sq + (1.0 - sigma) * extended if value_of(sigma) > 0.0
+                  else extended)
+        else:
+            if value_of(sigma) > 0.0:
+                k2 = sigma / e2_sq + (1.0 - sigma) * k2
+            a2 = k2 * p2
+        a1 = p1 / e1_sq
+        xdd1, xdd2 = -(c * a1 - s * a2), -(s * a1 + c * a2)
+    else:
+        raise ValueError(f"unknown controller kind {kind!r}; expected one of {CONTROLLER_KINDS}")
+    # w_T2 = J_T2ᵀ τ_a − w_x (eqs. 17, 60), J_T2 = B⁻¹A, with the ẍ terms of τ_a and w_x.
+    if coupled:
+        ta1, ta2 = ta1 + k1x * xdd1 + k1y * xdd2, ta2 + k2x * xdd1 + k2y * xdd2
+        wx1, wx2 = wx1 + m * xdd1, wx2 + m * xdd2
+    else:
+        wx1, wx2 = m * xdd1, m * xdd2
+    t1, t2 = ta1 / b11, ta2 / b22
+    w1, w2 = r1x * t1 + r2x * t2 - wx1, r1y * t1 + r2y * t2 - wx2
+    if kind == "classical":
         # τ = B A⁻ᵀ w (B diagonal).
         mu1, mu2 = (r2y * w1 - r2x * w2) / det, (r1x * w2 - r1y * w1) / det
         return ComputedTorque(np.array([b11 * mu1, b22 * mu2]), 1.0, 1.0, inverse_condition,
                               np.array([-s, c]), np.array([xdd1, xdd2]), 0.0 * w1)
-    if kind != "robust":
-        raise ValueError(f"unknown controller kind {kind!r}; expected one of {CONTROLLER_KINDS}")
-    sigma = proximity_blend(inverse_condition, epsilon)
-    sigma_s = proximity_blend(inverse_condition, epsilon_s)
-    # Aᵀ (B u + b), then the blended inverse of eq. (38) in the singular basis.
-    h1, h2 = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2
-    p1, p2 = c * h1 + s * h2, -s * h1 + c * h2  # v1ᵀh, v2ᵀh
-    e2_sq = e2 * e2
-    k2 = 1.0 / (e2_sq + m * m)
-    if value_of(sigma) > 0.0:
-        k2 = sigma / e2_sq + (1.0 - sigma) * k2
-    a1, a2 = p1 / e1_sq, k2 * p2
-    xdd1, xdd2 = -(c * a1 - s * a2), -(s * a1 + c * a2)
-    w1, w2 = _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, z1 * u0 + f1, z2 * u1 + f2,
-                           m, xdd1, xdd2)
+    # Projected solve of J_T2ᵀ τ = w_T2 (eqs. 49-52).
     ws1, ws2 = c * w1 + s * w2, -s * w1 + c * w2  # Vᵀ w_T2
     n1 = ws1 / e1_sq
-    n2 = sigma_s * ws2 / e2_sq if value_of(sigma_s) > 0.0 else 0.0 * ws2
+    n2 = sigma_s * ws2 / (e2 * e2) if value_of(sigma_s) > 0.0 else 0.0 * ws2
     y1, y2 = c * n1 - s * n2, s * n1 + c * n2  # (AᵀA)⁻¹ with projection, applied to w
     mu1, mu2 = r1x * y1 + r1y * y2, r2x * y1 + r2y * y2  # μ = A y
     return ComputedTorque(np.array([b11 * mu1, b22 * mu2]), sigma, sigma_s, inverse_condition,
                           np.array([-s, c]), np.array([xdd1, xdd2]), (1.0 - sigma_s) * ws2)
-
-
-def _type2_wrench(r1x, r1y, r2x, r2y, b11, b22, tau_a1, tau_a2, m, xdd1, xdd2):
-    """``w_T2 = Aᵀ B⁻¹ τ_a − m ẍ`` (eq. 60)."""
-    t1, t2 = tau_a1 / b11, tau_a2 / b22
-    return r1x * t1 + r2x * t2 - m * xdd1, r1y * t1 + r2y * t2 - m * xdd2
 
 
 @dataclass(frozen=True)
@@ -199,13 +224,12 @@ class ControlLaw:
 
     def torque(self, *, x, x_dot, q, q_dot, q_d, q_dot_d, q_ddot_d) -> ComputedTorque:
         """Eq. (55) then the selected inverse dynamics."""
-        x0, x1 = unpack2(x)
-        xd0, xd1 = unpack2(x_dot)
         q, q_dot, q_d = unpack2(q), unpack2(q_dot), unpack2(q_d)
         q_dot_d, q_ddot_d = unpack2(q_dot_d), unpack2(q_ddot_d)
         if self.kind == "pd":
             q_ddot_d = (0.0 * q_ddot_d[0], 0.0 * q_ddot_d[1])
-        u0, u1 = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
-        return _torque(self.model, self.kind, x0, x1, xd0, xd1, q[0], q[1], q_dot[0], q_dot[1],
-                       u0, u1, q_dot_d[0], q_dot_d[1], self.epsilon, self.epsilon_s,
-                       self.friction_smoothing_velocity)
+        u = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
+        return five_bar_torque(self.model, kind=self.kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot,
+                               u=u, q_dot_d=q_dot_d, epsilon=self.epsilon,
+                               epsilon_s=self.epsilon_s,
+                               friction_smoothing_velocity=self.friction_smoothing_velocity)

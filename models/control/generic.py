@@ -63,16 +63,20 @@ def extended_platform_acceleration(A, B, b, M_ax, c_ax, q_ddot_a, sigma: float) 
 
 
 def blended_extended_solve(matrix, coupling, bias, row_mass, row_bias, q_ddot_a,
-                           sigma: float) -> np.ndarray:
+                           sigma: float, row_coupling=None) -> np.ndarray:
     """The common form of eqs. (38) and (42): ``z`` from ``matrix z = −(coupling q̈_a +
     bias)``, blended by ``σ`` with the least-squares solution of the system extended by
-    the kernel row ``k = v_min(matrix)``: ``[matrix; kᵀ row_mass] z = −([coupling; 0] q̈_a +
-    [bias; kᵀ row_bias])``. ``matrix⁻¹`` is not formed when ``σ = 0``."""
+    the kernel row ``k = v_min(matrix)``: ``[matrix; kᵀ row_mass] z = −([coupling;
+    kᵀ row_coupling] q̈_a + [bias; kᵀ row_bias])`` (``row_coupling`` 0 unless given: the
+    criterion row's dependence on ``q̈_a`` when the Lagrangian couples them).
+    ``matrix⁻¹`` is not formed when ``σ = 0``."""
     matrix, coupling = np.asarray(matrix, float), np.asarray(coupling, float)
     bias, q_ddot_a = np.asarray(bias, float), np.asarray(q_ddot_a, float)
     kernel, _, _ = smallest_singular_direction(matrix)
     extended_matrix = np.vstack([matrix, kernel @ np.asarray(row_mass, float)])
-    extended_coupling = np.vstack([coupling, np.zeros((1, coupling.shape[1]))])
+    last = (np.zeros(coupling.shape[1]) if row_coupling is None
+            else kernel @ np.asarray(row_coupling, float))
+    extended_coupling = np.vstack([coupling, last])
     extended_bias = np.append(bias, kernel @ np.asarray(row_bias, float))
     extended = -np.linalg.pinv(extended_matrix) @ (extended_coupling @ q_ddot_a
                                                    + extended_bias)
@@ -142,14 +146,31 @@ def type2_computed_torque(*, A, B, b, Z, M_x, friction, u, epsilon, epsilon_s) -
     Returns a dict with ``torque``, ``sigma``, ``sigma_s``, ``inverse_condition``,
     ``platform_acceleration``, ``wrench``.
     """
+    n = len(np.asarray(u))
+    return coupled_type2_computed_torque(A=A, B=B, b=b, M_qq=Z, M_qx=np.zeros((n, n)),
+                                         M_xx=M_x, c_q=friction, c_x=np.zeros(n), u=u,
+                                         epsilon=epsilon, epsilon_s=epsilon_s)
+
+
+def coupled_type2_computed_torque(*, A, B, b, M_qq, M_qx, M_xx, c_q, c_x, u, epsilon,
+                                  epsilon_s) -> dict:
+    """The singularity-robust computed torque for a robot modelled as a tree cut at the
+    platform, with the Lagrangian in (q_a, x) coupled: ``τ_a = M_qq q̈_a + M_qx ẍ + c_q``
+    and ``w_x = M_qxᵀ q̈_a + M_xx ẍ + c_x`` (``c_q`` holds gravity and friction, ``c_x``
+    velocity terms and gravity). Eq. (38) with the extended row ``ẋ_sᵀ w_x = 0``
+    (``M_ax = M_xx``, its ``q̈_a`` part ``ẋ_sᵀ M_qxᵀ``, ``c_ax = c_x``), eq. (60) as
+    ``w_T2 = J_T2ᵀ τ_a − w_x``, the projection (49)-(52). Same returns as
+    :func:`type2_computed_torque`."""
     _, e_max, e_min = smallest_singular_direction(A)
     inverse_condition = e_min / e_max
     sigma = proximity_blend(inverse_condition, epsilon)
     sigma_s = proximity_blend(inverse_condition, epsilon_s)
     u = np.asarray(u, float)
-    x_ddot = extended_platform_acceleration(A, B, b, M_x, np.zeros(len(u)), u, sigma)
-    tau_a = np.asarray(Z, float) @ u + np.asarray(friction, float)
-    wrench = type2_wrench(A, B, tau_a, np.asarray(M_x, float) @ x_ddot)
+    M_qx, M_xx = np.asarray(M_qx, float), np.asarray(M_xx, float)
+    x_ddot = blended_extended_solve(A, B, b, M_xx, c_x, u, sigma, row_coupling=M_qx.T)
+    tau_a = np.asarray(M_qq, float) @ u + M_qx @ x_ddot + np.asarray(c_q, float)
+    w_x = M_qx.T @ u + M_xx @ x_ddot + np.asarray(c_x, float)
+    wrench = type2_wrench(A, B, tau_a, w_x)
     return dict(torque=projected_type2_torque(A, B, wrench, sigma_s), sigma=sigma,
                 sigma_s=sigma_s, inverse_condition=inverse_condition,
                 platform_acceleration=x_ddot, wrench=wrench)

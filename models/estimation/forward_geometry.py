@@ -29,7 +29,7 @@ import numpy as np
 
 from models.control.generic import proximity_blend
 from models.mechanisms.five_bar import FiveBar
-from models.scalar import sqrt, symmetric_2x2_eigen, unpack2, value_of
+from models.scalar import svd_2x2, unpack2, value_of
 
 
 class BranchChoice(NamedTuple):
@@ -74,12 +74,7 @@ def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_reference,
     the reference velocity's by ``σ(1/κ(A), ε)``. ``σ = 1`` is ``−A⁻¹Bq̇`` exactly."""
     r1x, r1y, r2x, r2y, b11, b22, _, _ = robot.loop_closure_terms(x, q)
     g1, g2 = -b11 * q_dot[0], -b22 * q_dot[1]  # A ẋ = g
-    lam_max, _, (c, s) = symmetric_2x2_eigen(r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y,
-                                             r1y * r1y + r2y * r2y)
-    e1_sq = lam_max
-    e1 = sqrt(e1_sq)
-    det = r1x * r2y - r1y * r2x
-    e2 = (det if value_of(det) >= 0.0 else -det) / e1
+    e1_sq, e1, e2, c, s, _ = svd_2x2(r1x, r1y, r2x, r2y)
     sigma = proximity_blend(e2 / e1, epsilon)
     # Aᵀ g in the right singular basis: v_iᵀ Aᵀ g = e_i u_iᵀ g.
     h1, h2 = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2

@@ -489,13 +489,14 @@ class FiveBar:
         x0, x1 = unpack2(x)
         q0, q1 = unpack2(q)
         if x_dot is None:
-            return self._loop_terms(x0, x1, q0, q1)
+            return self.loop_closure_scalars(x0, x1, q0, q1)
         xd0, xd1 = unpack2(x_dot)
         qd0, qd1 = unpack2(q_dot)
-        return self._loop_terms(x0, x1, q0, q1, xd0, xd1, qd0, qd1)
+        return self.loop_closure_scalars(x0, x1, q0, q1, xd0, xd1, qd0, qd1)
 
-    def _loop_terms(self, x0, x1, q0, q1, xd0=None, xd1=None, qd0=None, qd1=None):
-        """:meth:`loop_closure_terms` on scalars."""
+    def loop_closure_scalars(self, x0, x1, q0, q1, xd0=None, xd1=None, qd0=None, qd1=None):
+        """:meth:`loop_closure_terms` on scalars (the per-tick path of the laws):
+        ``(r1x, r1y, r2x, r2y, B11, B22, b1, b2)``, ``b`` = 0 without velocities."""
         c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_vectors(x0, x1, q0, q1)
         if xd0 is None:
             return r1x, r1y, r2x, r2y, b11, b22, 0.0, 0.0
@@ -711,9 +712,11 @@ class FiveBar:
     def friction_terms(self, q_dot, smoothing_velocity: float | None = None):
         """:meth:`friction_torque` as a tuple of two scalars."""
         qd0, qd1 = unpack2(q_dot)
-        return self._friction(qd0, qd1, smoothing_velocity)
+        return self.friction_scalars(qd0, qd1, smoothing_velocity)
 
-    def _friction(self, qd0, qd1, smoothing_velocity=None):
+    def friction_scalars(self, qd0, qd1, smoothing_velocity=None):
+        """:meth:`friction_torque` of the joint rates ``qd0, qd1`` as two scalars (the
+        per-tick path of the laws)."""
         v = self.friction_smoothing_velocity if smoothing_velocity is None else smoothing_velocity
         (c1, c2), (o1, o2) = self.coulomb_friction, self.friction_offsets
         if v > 0.0:
@@ -786,7 +789,7 @@ class FiveBar:
         qd2 = j21 * xd0 + j22 * xd1
         bias1, bias2 = self._velocity_bias(c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd1,
                                            qd2)
-        f1, f2 = self._friction(qd1, qd2)
+        f1, f2 = self.friction_scalars(qd1, qd2)
         if self.is_point_mass_model:
             z1, z2 = self.proximal_inertias
             m = self.end_effector_mass
