@@ -31,8 +31,11 @@ the same torque history (tests/diagrams/test_multibody_five_bar.py): end-effecto
 within about 0.13 mm at 1 ms, halving with the step; about nine tenths of it come from
 the friction torque being evaluated on the joint velocities at the start of each step
 (explicit, while the plant's own step is implicit), the rest from the first-order step.
-Gravity keeps Drake's default ``(0, 0, −9.81)``: it is along the joint axes and produces no
-generalized force (the robot is horizontal).
+Gravity: for a robot with ``gravity = (0, 0)`` (the paper's, horizontal) Drake's default
+``(0, 0, −9.81)`` stays: it is along the joint axes and produces no generalized force. A
+robot in the vertical plane (``robot.gravity`` non-zero) gets ``(g_x, g_y, 0)``. Viscous
+actuator friction is part of :meth:`FiveBar.friction_torque`, so the friction block adds
+it too; the links' real inertias come from the SDF generator.
 
 Not designed for: scalar types other than double, linearization through the constraint
 (use the analytic plant), Type 1 configurations (the ball constraint holds, but
@@ -58,6 +61,7 @@ from models.mechanisms.five_bar import FiveBar
 from models.mechanisms.five_bar_sdf import (
     ACTUATED_JOINTS,
     DISTAL_LINKS,
+    END_EFFECTOR_BEARING,
     END_EFFECTOR_LINK,
     PASSIVE_JOINTS,
     distal_tip_in_distal_frame,
@@ -80,7 +84,9 @@ def multibody_joint_configuration(*, robot: FiveBar, end_effector_position,
     """Angles and rates of the four SDF joints that put the end-effector at ``x`` with
     velocity ``ẋ``, in the robot's working mode.
 
-    Returns ``{joint name: (angle [rad], rate [rad/s])}``. Base joints: ``q`` from
+    Returns ``{joint name: (angle [rad], rate [rad/s])}`` (and, for a model whose load
+    sits on a bearing, ``end_effector_bearing`` at the angle that keeps the load's frame
+    parallel to the world's, turning so that the load does not spin). Base joints: ``q`` from
     :meth:`FiveBar.inverse_geometry`, ``q̇ = −B⁻¹A ẋ``. Elbow joints: the distal link's
     angle relative to the proximal one, ``θ_i = atan2(x − E_i) − q_i`` (wrapped to
     ``(−π, π]``) and ``θ̇_i = ((x − E_i) × (ẋ − Ė_i))/l2_i² − q̇_i`` with
@@ -103,12 +109,15 @@ def multibody_joint_configuration(*, robot: FiveBar, end_effector_position,
         absolute_rate = (r[0] * r_dot[1] - r[1] * r_dot[0]) / float(r @ r)
         configuration[ACTUATED_JOINTS[arm]] = (float(q[arm]), float(q_dot[arm]))
         configuration[PASSIVE_JOINTS[arm]] = (relative_angle, absolute_rate - q_dot[arm])
+        if arm == 0:
+            configuration[END_EFFECTOR_BEARING] = (-absolute_angle, -absolute_rate)
     return configuration
 
 
 def build_multibody_five_bar(*, robot: FiveBar, time_step: float = 1e-3,
                              initial_end_effector_position=(0.0, 0.15),
                              contact_approximation: str = "sap",
+                             load_radius: float | None = None,
                              name: str = DEFAULT_DIAGRAM_NAME) -> Diagram:
     """A Diagram with the ports of ``FiveBarPlant`` around a discrete MultibodyPlant.
 
@@ -116,7 +125,8 @@ def build_multibody_five_bar(*, robot: FiveBar, time_step: float = 1e-3,
     ``initial_end_effector_position`` [m] sets the plant's default joint angles (so a
     default context starts there, at rest; change it per context with
     :func:`set_multibody_five_bar_state`); ``contact_approximation`` is one of ``sap``,
-    ``similar``, ``lagged`` (the SAP family). Subsystems: ``plant``
+    ``similar``, ``lagged`` (the SAP family); ``load_radius`` [m] makes the load a sphere on
+a bearing (:func:`~models.mechanisms.five_bar_sdf.five_bar_sdf`). Subsystems: ``plant``
     (the MultibodyPlant, reachable with ``GetSubsystemByName("plant")``),
     ``actuator_friction`` (:class:`FiveBarActuatorFriction`), ``multibody_outputs``
     (:class:`FiveBarMultibodyOutputs`).
@@ -132,7 +142,10 @@ def build_multibody_five_bar(*, robot: FiveBar, time_step: float = 1e-3,
     plant = builder.AddSystem(MultibodyPlant(time_step))
     plant.set_name(PLANT_NAME)
     plant.set_discrete_contact_approximation(CONTACT_APPROXIMATIONS[contact_approximation])
-    (model,) = Parser(plant).AddModelsFromString(five_bar_sdf(robot), "sdf")
+    (model,) = Parser(plant).AddModelsFromString(
+        five_bar_sdf(robot, load_radius=load_radius), "sdf")
+    if robot.gravity != (0.0, 0.0):  # a robot in the vertical plane: gravity in x-y
+        plant.mutable_gravity_field().set_gravity_vector([*robot.gravity, 0.0])
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base", model))
     distal_bodies = [plant.GetBodyByName(link, model) for link in DISTAL_LINKS]
     plant.AddBallConstraint(distal_bodies[0], distal_tip_in_distal_frame(robot, 0),
@@ -140,7 +153,8 @@ def build_multibody_five_bar(*, robot: FiveBar, time_step: float = 1e-3,
     plant.Finalize()
     for joint_name, (angle, _) in multibody_joint_configuration(
             robot=robot, end_effector_position=initial_end_effector_position).items():
-        plant.GetJointByName(joint_name, model).set_default_angle(angle)
+        if plant.HasJointNamed(joint_name, model):
+            plant.GetJointByName(joint_name, model).set_default_angle(angle)
 
     base_joints = [plant.GetJointByName(joint, model) for joint in ACTUATED_JOINTS]
     outputs = builder.AddSystem(FiveBarMultibodyOutputs(
@@ -213,6 +227,8 @@ def set_multibody_five_bar_state(*, multibody_five_bar: Diagram, root_context: C
     for joint_name, (angle, rate) in multibody_joint_configuration(
             robot=robot, end_effector_position=x,
             end_effector_velocity=end_effector_velocity).items():
+        if not plant.HasJointNamed(joint_name):
+            continue
         joint = plant.GetJointByName(joint_name)
         joint.set_angle(plant_context, angle)
         joint.set_angular_rate(plant_context, rate)

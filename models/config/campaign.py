@@ -40,6 +40,8 @@ model, not the simulated robot):
 ``inertia_scale_1``, ``_2``     ``controller.model_scale.inertia[0]``, ``[1]``
 ``mass_scale``                  ``controller.model_scale.mass``
 ``friction_scale``              ``controller.model_scale.friction``
+``link_mass_scale``             ``controller.model_scale.link_mass`` (links' m1, m2, I2)
+``center_of_mass_scale``        ``controller.model_scale.center_of_mass`` (d1, d2)
 ``encoder_counts_per_revolution`` ``sensors.encoder_counts_per_revolution`` (integer)
 ``delay_samples``               ``sensors.delay_samples`` (integer, control periods)
 ``period``                      ``controller.period`` [s]
@@ -101,6 +103,8 @@ class RandomParameters:
     inertia_scale_2: Distribution | None = None
     mass_scale: Distribution | None = None
     friction_scale: Distribution | None = None
+    link_mass_scale: Distribution | None = None
+    center_of_mass_scale: Distribution | None = None
     encoder_counts_per_revolution: IntegerChoices | None = None
     delay_samples: IntegerChoices | None = None
     period: Distribution | None = None
@@ -121,6 +125,8 @@ class GridAxes:
     inertia_scale_2: list[float] | None = None
     mass_scale: list[float] | None = None
     friction_scale: list[float] | None = None
+    link_mass_scale: list[float] | None = None
+    center_of_mass_scale: list[float] | None = None
     encoder_counts_per_revolution: list[int] | None = None
     delay_samples: list[int] | None = None
     period: list[float] | None = None
@@ -210,6 +216,8 @@ PARAMETER_SETTERS = {
     "inertia_scale_2": _set_inertia(1),
     "mass_scale": _set_attribute("controller.model_scale.mass", float),
     "friction_scale": _set_attribute("controller.model_scale.friction", float),
+    "link_mass_scale": _set_attribute("controller.model_scale.link_mass", float),
+    "center_of_mass_scale": _set_attribute("controller.model_scale.center_of_mass", float),
     "encoder_counts_per_revolution": _set_attribute("sensors.encoder_counts_per_revolution",
                                                     int),
     "delay_samples": _set_attribute("sensors.delay_samples", int),
@@ -239,6 +247,8 @@ def scenario_parameter_values(scenario: Scenario) -> dict:
         "inertia_scale_2": float(inertia[1]),
         "mass_scale": float(c.model_scale.mass),
         "friction_scale": float(c.model_scale.friction),
+        "link_mass_scale": float(c.model_scale.link_mass),
+        "center_of_mass_scale": float(c.model_scale.center_of_mass),
         "encoder_counts_per_revolution": int(s.encoder_counts_per_revolution),
         "delay_samples": int(s.delay_samples),
         "period": float(c.period),

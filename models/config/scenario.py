@@ -25,6 +25,7 @@ SCENARIO_DIRECTORY = Path(__file__).resolve().parents[1] / "scenarios"
 PAPER_SCENARIO = SCENARIO_DIRECTORY / "paper.yaml"
 PLANT_KINDS = ("analytic", "multibody")
 KERNEL_VELOCITY_SOURCES = ("held", "desired")
+CONTROLLER_MODELS = ("full", "lumped")
 INTEGRATORS = ("runge_kutta3", "runge_kutta5", "radau3", "implicit_euler")
 
 
@@ -50,6 +51,16 @@ class RobotConfig:
     coulomb_friction: list[float] = field(default_factory=lambda: list(_PAPER.coulomb_friction))
     friction_offsets: list[float] = field(default_factory=lambda: list(_PAPER.friction_offsets))
     friction_smoothing_velocity: float = _PAPER.friction_smoothing_velocity
+    proximal_masses: list[float] = field(default_factory=lambda: list(_PAPER.proximal_masses))
+    proximal_com_distances: list[float] = field(
+        default_factory=lambda: list(_PAPER.proximal_com_distances))
+    distal_masses: list[float] = field(default_factory=lambda: list(_PAPER.distal_masses))
+    distal_com_distances: list[float] = field(
+        default_factory=lambda: list(_PAPER.distal_com_distances))
+    distal_inertias: list[float] = field(default_factory=lambda: list(_PAPER.distal_inertias))
+    gravity: list[float] = field(default_factory=lambda: list(_PAPER.gravity))
+    viscous_friction: list[float] = field(default_factory=lambda: list(_PAPER.viscous_friction))
+    torque_limit: float | None = _PAPER.torque_limit
 
     def to_five_bar(self) -> FiveBar:
         return FiveBar(base_joints=tuple(tuple(r) for r in self.base_joints),
@@ -60,7 +71,15 @@ class RobotConfig:
                        end_effector_mass=self.end_effector_mass,
                        coulomb_friction=tuple(self.coulomb_friction),
                        friction_offsets=tuple(self.friction_offsets),
-                       friction_smoothing_velocity=self.friction_smoothing_velocity)
+                       friction_smoothing_velocity=self.friction_smoothing_velocity,
+                       proximal_masses=tuple(self.proximal_masses),
+                       proximal_com_distances=tuple(self.proximal_com_distances),
+                       distal_masses=tuple(self.distal_masses),
+                       distal_com_distances=tuple(self.distal_com_distances),
+                       distal_inertias=tuple(self.distal_inertias),
+                       gravity=tuple(self.gravity),
+                       viscous_friction=tuple(self.viscous_friction),
+                       torque_limit=self.torque_limit)
 
 
 @dataclass
@@ -116,11 +135,15 @@ class TrajectoryConfig:
 
 @dataclass
 class ModelScaleConfig:
-    """Multiplicative errors of the controller's model: ``Z`` per joint, ``m``, friction."""
+    """Multiplicative errors of the controller's model: ``Z`` per joint, ``m``, friction;
+    ``link_mass`` on the links' masses and distal inertias, ``center_of_mass`` on their
+    centre-of-mass distances (:meth:`FiveBar.with_model_scale`)."""
 
     inertia: list[float] = field(default_factory=lambda: [1.0, 1.0])
     mass: float = 1.0
     friction: float = 1.0
+    link_mass: float = 1.0
+    center_of_mass: float = 1.0
 
 
 @dataclass
@@ -129,7 +152,8 @@ class ControllerConfig:
     ``epsilon``/``epsilon_s``: thresholds of eqs. (39)/(52), in (0, 0.5). ``period`` [s]:
     0 = continuous time (analysis). ``torque_limit`` [N·m] saturates the output (none by
     default). ``friction_smoothing_velocity`` [rad/s] of the feed-forward friction (None =
-    the robot's)."""
+    the robot's). ``model``: full (the robot's own model) | lumped (the paper's simplified
+    model of it, :meth:`FiveBar.lumped_model`: distal masses at the tip, no gravity)."""
 
     kind: str = "robust"
     natural_frequency: float = 30.0
@@ -140,6 +164,7 @@ class ControllerConfig:
     model_scale: ModelScaleConfig = field(default_factory=ModelScaleConfig)
     torque_limit: float | None = None
     friction_smoothing_velocity: float | None = None
+    model: str = "full"
 
 
 @dataclass
@@ -204,8 +229,12 @@ class Scenario:
         """The controller's model: ``robot`` (default the scenario's) scaled by
         ``controller.model_scale``."""
         scale = self.controller.model_scale
-        return (robot or self.five_bar()).with_model_scale(inertia=scale.inertia, mass=scale.mass,
-                                                friction=scale.friction)
+        robot = robot or self.five_bar()
+        if self.controller.model == "lumped":
+            robot = robot.lumped_model()
+        return robot.with_model_scale(inertia=scale.inertia, mass=scale.mass,
+                                      friction=scale.friction, link_mass=scale.link_mass,
+                                      center_of_mass=scale.center_of_mass)
 
     def control_law(self, robot: FiveBar | None = None) -> ControlLaw:
         c = self.controller
@@ -243,7 +272,10 @@ class Scenario:
                 check_threshold(f"controller.{name}", getattr(c, name))
             except ValueError as error:
                 raise ScenarioError(str(error)) from None
-        check_controller_config(c)
+        check_controller_config(c, extra_scales=("link_mass", "center_of_mass"))
+        if c.model not in CONTROLLER_MODELS:
+            raise ScenarioError(f"controller.model = {c.model!r} is not one of "
+                                f"{CONTROLLER_MODELS}")
         if s.encoder_counts_per_revolution < 0:
             raise ScenarioError(f"sensors.encoder_counts_per_revolution = "
                                 f"{s.encoder_counts_per_revolution} must be ≥ 0 (0 = ideal)")

@@ -606,6 +606,28 @@ class FiveBar:
             admissible_direction=admissible,
             assembly_mode=1 if value_of(det) >= 0.0 else -1)
 
+    def type2_criterion(self, x, x_dot, q=None) -> tuple[np.ndarray, float, np.ndarray]:
+        """``(row, offset, n)`` of the dynamic criterion at a Type 2 configuration ``x``
+        crossed at velocity ``ẋ``: the wrench along ``n = ker A`` (unit) vanishes,
+        ``nᵀ w_x = 0`` with ``w_x = M_xq q̈ + M_xx ẍ + c_x + g_x`` and ``q̈ = −B⁻¹(Aẍ + b)``
+        (``nᵀ J_T2ᵀ τ_a = 0`` there, so torques and friction drop out), i.e. the affine
+        condition ``row·ẍ + offset = 0`` [N] with ``row = M_xx nᵀ − nᵀM_xq B⁻¹A`` [kg] and
+        ``offset = nᵀ(c_x + g_x) − nᵀM_xq B⁻¹b`` [N]. For the paper's robot ``row = m nᵀ``
+        and ``offset = 0``: ``ẍ ⊥ ker A``, eq. (59)."""
+        q = self.inverse_geometry(x) if q is None else q
+        q_dot = self.joint_velocity(x, q, x_dot)
+        r1x, r1y, r2x, r2y, b11, b22, bias1, bias2 = self.loop_closure_terms(x, q, x_dot, q_dot)
+        n = self.type2_measures(x, q).kernel_direction
+        terms = self.lagrangian_terms(q, q_dot)
+        k1x, k1y, k2x, k2y = terms.coupling
+        # nᵀ M_xq = (nᵀ column 1 of M_xq, nᵀ column 2): M_xq = M_qxᵀ has columns k_i t_i.
+        nk1, nk2 = n[0] * k1x + n[1] * k1y, n[0] * k2x + n[1] * k2y
+        row = np.array([terms.platform_mass * n[0] - nk1 * r1x / b11 - nk2 * r2x / b22,
+                        terms.platform_mass * n[1] - nk1 * r1y / b11 - nk2 * r2y / b22])
+        h1, h2 = terms.platform_bias
+        offset = n[0] * h1 + n[1] * h2 - nk1 * bias1 / b11 - nk2 * bias2 / b22
+        return row, offset, n
+
     def det_A(self, x, q=None):
         """``det A`` at ``x`` (``q`` from the inverse geometry when omitted) [m²]."""
         q = self.inverse_geometry(x) if q is None else q

@@ -38,6 +38,18 @@ declared with a zero effort limit, which tells Drake's parser not to give them a
 the base joints keep the default (unlimited) effort. Friction (eq. 58) is not in the SDF
 (Drake's joints have viscous damping only); the plant adapter adds it as a torque.
 
+A robot with real link inertias (``FiveBar.is_point_mass_model`` false, e.g.
+:meth:`FiveBar.vertical_prototype`) gets them instead: a proximal link with a mass ``m1``
+carries it at ``(d1, 0, 0)`` with ``I_zz = Z − m1 d1²`` about that point (``Z`` stays its
+inertia about the joint), a distal link with a mass ``m2`` carries it at ``(d2, 0, 0)`` with
+``I_zz = I2``. Gravity is not in SDFormat's model: the plant builder sets the robot's
+``gravity`` in the x-y plane (:mod:`diagrams.multibody_five_bar`). With ``load_radius``
+the load is a solid sphere (``I = 2/5 m r²`` on the share of ``m3`` it carries) on a
+frictionless passive bearing ``end_effector_bearing`` at the tip of ``distal_1``: it
+translates with the tip and its spin decouples, the point mass of the analytic model.
+The committed ``five_bar_vertical.sdf`` is the output for the vertical prototype
+(:data:`VERTICAL_LOAD_RADIUS`).
+
 Visual geometry only (no collision): cylinders along the links, boxes and spheres at the
 joints, stacked in z so the arms can be seen over one another. The distal links share one
 layer, so both tips lie at the same height.
@@ -56,6 +68,9 @@ MODEL_DIRECTORY = Path(__file__).resolve().parent
 PAPER_SDF_PATH = MODEL_DIRECTORY / "five_bar.sdf"
 PACKAGE_XML_PATH = MODEL_DIRECTORY / "package.xml"
 PAPER_SDF_URL = f"package://{PACKAGE_NAME}/five_bar.sdf"
+VERTICAL_SDF_PATH = MODEL_DIRECTORY / "five_bar_vertical.sdf"
+VERTICAL_LOAD_RADIUS = 0.06  # [m] the vertical prototype's load, a sphere
+END_EFFECTOR_BEARING = "end_effector_bearing"
 
 ACTUATED_JOINTS = ("base_joint_1", "base_joint_2")
 PASSIVE_JOINTS = ("elbow_joint_1", "elbow_joint_2")
@@ -159,11 +174,28 @@ def _revolute(name: str, parent: str, child: str, actuated: bool) -> str:
             f"    </joint>\n")
 
 
-def five_bar_sdf(robot: FiveBar) -> str:
-    """SDFormat 1.9 text of ``robot`` (geometry and base parameters), the loop left open.
+def _link_inertial(robot: FiveBar, arm: int, distal: bool) -> str:
+    """The inertial element of a proximal or distal link (module docstring)."""
+    if not distal:
+        m1, d1 = robot.proximal_masses[arm], robot.proximal_com_distances[arm]
+        if robot.is_point_mass_model or m1 == 0.0:
+            return _inertial(PROXIMAL_MASS, robot.proximal_inertias[arm])
+        return _inertial(m1, robot.proximal_com_inertias[arm], center=(d1, 0.0, 0.0))
+    m2 = robot.distal_masses[arm]
+    if robot.is_point_mass_model or m2 == 0.0:
+        return _inertial(NEGLIGIBLE_MASS, NEGLIGIBLE_INERTIA,
+                         center=(0.5 * robot.distal_lengths[arm], 0.0, 0.0))
+    return _inertial(m2, max(robot.distal_inertias[arm], NEGLIGIBLE_INERTIA),
+                     center=(robot.distal_com_distances[arm], 0.0, 0.0))
+
+
+def five_bar_sdf(robot: FiveBar, *, load_radius: float | None = None) -> str:
+    """SDFormat 1.9 text of ``robot`` (geometry and dynamic parameters), the loop left open.
 
     In the model's zero configuration every link points along +x; joint angles
-    ``(q11, q21)`` of the base joints are the paper's active joint angles.
+    ``(q11, q21)`` of the base joints are the paper's active joint angles. ``load_radius``
+    [m]: the load as a sphere on a bearing (module docstring); ``None``: a point mass
+    welded to the tip.
     """
     (a1x, a1y), (a2x, a2y) = robot.base_joints
     parts = [
@@ -193,13 +225,13 @@ def five_bar_sdf(robot: FiveBar) -> str:
             f"    <link name=\"{proximal}\">\n",
             f"      <pose relative_to=\"base\">{_numbers(ax, ay, PROXIMAL_LAYER, 0, 0, 0)}"
             "</pose>\n",
-            _inertial(PROXIMAL_MASS, robot.proximal_inertias[arm]),
+            _link_inertial(robot, arm, distal=False),
             _link_bar(proximal, l1, _COLORS["proximal"]),
             "    </link>\n",
             f"    <link name=\"{distal}\">\n",
             f"      <pose relative_to=\"{proximal}\">"
             f"{_numbers(l1, 0, DISTAL_LAYER - PROXIMAL_LAYER, 0, 0, 0)}</pose>\n",
-            _inertial(NEGLIGIBLE_MASS, NEGLIGIBLE_INERTIA, center=(0.5 * l2, 0.0, 0.0)),
+            _link_inertial(robot, arm, distal=True),
             _link_bar(distal, l2, _COLORS["distal"]),
             "    </link>\n",
         ]
@@ -208,8 +240,11 @@ def five_bar_sdf(robot: FiveBar) -> str:
     parts += [
         f"    <link name=\"{END_EFFECTOR_LINK}\">\n",
         f"      <pose relative_to=\"{DISTAL_LINKS[0]}\">{_numbers(*tip_1, 0, 0, 0)}</pose>\n",
-        _inertial((1.0 - share_2) * robot.end_effector_mass, NEGLIGIBLE_INERTIA),
-        _visual("end_effector_ball", (0, 0, 0, 0, 0, 0), _sphere(END_EFFECTOR_RADIUS),
+        _inertial((1.0 - share_2) * robot.end_effector_mass,
+                  NEGLIGIBLE_INERTIA if load_radius is None else
+                  0.4 * (1.0 - share_2) * robot.end_effector_mass * load_radius ** 2),
+        _visual("end_effector_ball", (0, 0, 0, 0, 0, 0),
+                _sphere(END_EFFECTOR_RADIUS if load_radius is None else load_radius),
                 _COLORS["end_effector"]),
         "    </link>\n",
         f"    <link name=\"{END_EFFECTOR_SOCKET_LINK}\">\n",
@@ -221,9 +256,13 @@ def five_bar_sdf(robot: FiveBar) -> str:
         parts.append(_revolute(ACTUATED_JOINTS[arm], "base", PROXIMAL_LINKS[arm], True))
         parts.append(_revolute(PASSIVE_JOINTS[arm], PROXIMAL_LINKS[arm], DISTAL_LINKS[arm],
                                False))
-    for joint, parent, child in (("end_effector_weld", DISTAL_LINKS[0], END_EFFECTOR_LINK),
-                                 ("end_effector_socket_weld", DISTAL_LINKS[1],
-                                  END_EFFECTOR_SOCKET_LINK)):
+    welds = [("end_effector_socket_weld", DISTAL_LINKS[1], END_EFFECTOR_SOCKET_LINK)]
+    if load_radius is None:
+        welds.insert(0, ("end_effector_weld", DISTAL_LINKS[0], END_EFFECTOR_LINK))
+    else:
+        parts.append(_revolute(END_EFFECTOR_BEARING, DISTAL_LINKS[0], END_EFFECTOR_LINK,
+                               False))
+    for joint, parent, child in welds:
         parts += [
             f"    <joint name=\"{joint}\" type=\"fixed\">\n",
             f"      <parent>{parent}</parent>\n",
@@ -244,5 +283,14 @@ def write_paper_sdf(path: Path = PAPER_SDF_PATH) -> Path:
     return path
 
 
+def write_vertical_sdf(path: Path = VERTICAL_SDF_PATH) -> Path:
+    """Regenerate the committed SDF of the vertical prototype (sphere load on a bearing)."""
+    path = Path(path)
+    path.write_text(five_bar_sdf(FiveBar.vertical_prototype(), load_radius=VERTICAL_LOAD_RADIUS),
+                    encoding="utf-8")
+    return path
+
+
 if __name__ == "__main__":
     print(write_paper_sdf())
+    print(write_vertical_sdf())

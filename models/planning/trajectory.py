@@ -14,11 +14,19 @@ controller relies on, and refuses a plan with a message naming the value and the
 
 - every sample is reachable and stays clear of Type 1 singularities (workspace boundary);
 - the crossing point lies on the Type 2 locus (distance reported, default limit 1 mm);
-- the criterion (Table 1, eq. 59): at the crossing the acceleration is orthogonal to
-  ``ker A``, i.e. parallel to the aligned distal links. The planner computes that
-  admissible direction itself; ``acceleration`` may be a vector (its angle to the
-  direction must be below ``criterion_tolerance_deg``) or a scalar magnitude along the
-  direction (oriented from elbow 1 towards elbow 2);
+- the dynamic criterion (Table 1, eqs. 17-18): at the crossing the wrench along
+  ``n = ker A`` vanishes, ``nᵀ w_x = 0``. With the full model that is an affine condition
+  on the acceleration given the crossing velocity and gravity,
+  ``row·ẍ + offset = 0`` (:meth:`FiveBar.type2_criterion`): the admissible accelerations
+  form one line ``ẍ = ẍ_0 + a d``, ``ẍ_0 = −offset row/|row|²`` the one nearest zero and
+  ``d ⊥ row`` (oriented from elbow 1 towards elbow 2). For the paper's robot ``ẍ_0 = 0``
+  and ``d`` is the direction of the aligned distal links: eq. (59), ``ẍ ⊥ ker A``.
+  ``acceleration`` may be a vector (the angle between ``ẍ − ẍ_0`` and ``d`` must be below
+  ``criterion_tolerance_deg``) or a scalar ``a`` along the line;
+- when the robot states a ``torque_limit``, some admissible acceleration must need no
+  more torque at the crossing (the limit of the robust law: the projected solve of
+  ``J_T2ᵀ τ = w_T2``); a crossing whose whole line needs more is refused with the least
+  torque found and the limit;
 - ``det A`` changes sign exactly once on a crossing leg, inside its window, and never on
   a plain leg (the B→A velocity printed in Table 2 fails this: it crosses four times).
 
@@ -32,6 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.control.generic import projected_type2_torque, type2_wrench
 from models.mechanisms.five_bar import FiveBar
 
 
@@ -41,8 +50,8 @@ class Crossing:
 
     ``point`` S [m]; ``time`` ts [s] from the leg's start; ``half_window`` [s] so that the
     constant-acceleration segment is ``[ts − half_window, ts + half_window]``;
-    ``velocity`` v_s [m/s]; ``acceleration`` a_s: a vector [m/s²] or a scalar magnitude
-    along the admissible direction.
+    ``velocity`` v_s [m/s]; ``acceleration`` a_s: a vector [m/s²] or a scalar ``a``
+    [m/s²] along the admissible line, ``ẍ = ẍ_0 + a d`` (module docstring).
     """
 
     point: tuple
@@ -62,7 +71,12 @@ class Leg:
 
 @dataclass(frozen=True)
 class PlannedCrossing:
-    """What the planner established about one crossing (absolute times)."""
+    """What the planner established about one crossing (absolute times).
+
+    The admissible accelerations are ``admissible_offset + a admissible_direction``
+    [m/s²]; ``criterion_residual`` ``nᵀ w_x`` [N] of the planned acceleration (0 on the
+    line); ``crossing_torque`` [N·m] the torque the robust law's limit needs at the
+    crossing for it (friction included)."""
 
     leg: int
     time: float
@@ -75,6 +89,9 @@ class PlannedCrossing:
     admissible_direction: np.ndarray
     criterion_angle_deg: float
     sign_change_time: float
+    admissible_offset: np.ndarray = None
+    criterion_residual: float = 0.0
+    crossing_torque: np.ndarray = None
 
 
 class TrajectoryError(ValueError):
@@ -203,25 +220,47 @@ class CrossingTrajectory:
             raise TrajectoryError(
                 f"{label}: point {point} is {distance * 1e3:.3f} mm from the Type 2 locus "
                 f"(nearest locus point {locus_point}); limit {self.locus_tolerance * 1e3:.3f} mm")
-        measures = self.robot.type2_measures(locus_point, self.robot.inverse_geometry(locus_point))
-        direction = measures.admissible_direction
+        q = self.robot.inverse_geometry(locus_point)
+        measures = self.robot.type2_measures(locus_point, q)
         velocity = _point(crossing.velocity, f"{label} velocity")
+        row, offset, _ = self.robot.type2_criterion(locus_point, velocity, q)
+        norm = float(np.linalg.norm(row))
+        if self.robot.is_point_mass_model:  # eq. (59) as printed: ẍ ⊥ ker A
+            direction, particular = measures.admissible_direction, np.zeros(2)
+        else:
+            direction = np.array([row[1], -row[0]]) / norm
+            if direction @ measures.admissible_direction < 0.0:
+                direction = -direction
+            particular = -offset * row / (norm * norm)
         if np.ndim(crossing.acceleration) == 0:
-            acceleration = float(crossing.acceleration) * direction
+            acceleration = particular + float(crossing.acceleration) * direction
             angle = 0.0
         else:
             acceleration = _point(crossing.acceleration, f"{label} acceleration")
-            norm = np.linalg.norm(acceleration)
-            if norm == 0.0:
+            relative = acceleration - particular
+            size = np.linalg.norm(relative)
+            if size == 0.0:
                 angle = 0.0
             else:
-                cosine = min(1.0, abs(float(acceleration @ direction)) / norm)
+                cosine = min(1.0, abs(float(relative @ direction)) / size)
                 angle = math.degrees(math.acos(cosine))
             if angle > self.criterion_tolerance_deg:
                 raise TrajectoryError(
                     f"{label}: acceleration {acceleration} m/s² is {angle:.2f}° off the "
-                    f"admissible direction {direction} (criterion of eq. 59: ẍ ⊥ ker A at "
-                    f"the crossing); limit {self.criterion_tolerance_deg:.2f}°")
+                    f"admissible direction {direction} through {particular} m/s² (criterion "
+                    f"of eqs. 17-18, eq. 59 for the paper's robot: no wrench along ker A at "
+                    f"the crossing; residual {float(row @ acceleration + offset):.3g} N); "
+                    f"limit {self.criterion_tolerance_deg:.2f}°")
+        torque_of = _crossing_torque(self.robot, locus_point, q, velocity)
+        torque = torque_of(acceleration)
+        if self.robot.torque_limit is not None:
+            least, best = _least_crossing_torque(torque_of, particular, direction)
+            if least > self.robot.torque_limit:
+                raise TrajectoryError(
+                    f"{label}: no admissible acceleration crosses at velocity {velocity} m/s "
+                    f"within the torque limit: the least peak torque on the admissible line "
+                    f"is {least:.3f} N·m (at ẍ = {best} m/s²); limit "
+                    f"{self.robot.torque_limit:.3f} N·m")
         tsi, tso = t0 + ts - half, t0 + ts + half
         window_piece = _Piece(tsi, tso, np.array([point - velocity * half
                                                   + 0.5 * acceleration * half**2,
@@ -238,7 +277,8 @@ class CrossingTrajectory:
             leg=index, time=t0 + ts, window=(tsi, tso), point=point, locus_point=locus_point,
             locus_distance=distance, velocity=velocity, acceleration=acceleration,
             admissible_direction=direction, criterion_angle_deg=angle,
-            sign_change_time=math.nan))
+            sign_change_time=math.nan, admissible_offset=particular,
+            criterion_residual=float(row @ acceleration + offset), crossing_torque=torque))
 
     def project_on_locus(self, point, iterations: int = 30) -> np.ndarray:
         """Nearest point of the Type 2 locus (Newton steps on ``det A(x) = 0`` along its
@@ -370,6 +410,45 @@ class CrossingTrajectory:
 def paper_trajectory(robot: FiveBar | None = None) -> CrossingTrajectory:
     """The paper's return trip A → B → A crossing S twice (Table 2 with the erratum)."""
     return CrossingTrajectory(robot or FiveBar.paper_prototype(), paper_legs())
+
+
+def _crossing_torque(robot: FiveBar, x, q, x_dot):
+    """``ẍ ↦ τ`` at a Type 2 point crossed at ``ẋ``: the robust law's limit (σ = σ_s = 0),
+    i.e. the projected solve of ``J_T2ᵀ τ = w_T2`` (eqs. 49-52) with the full model's
+    ``τ_a`` and ``w_x`` for ``q̈ = −B⁻¹(Aẍ + b)`` and friction on ``q̇``."""
+    A, B = robot.kinematic_matrices(x, q)
+    q_dot = robot.joint_velocity(x, q, x_dot)
+    friction = robot.friction_torque(q_dot)
+    terms = robot.lagrangian_terms(q, q_dot)
+    coupling = np.array(terms.coupling, float).reshape(2, 2)
+
+    def torque(x_ddot):
+        q_ddot = robot.joint_acceleration(x, q, x_dot, q_dot, x_ddot)
+        tau_a = (np.multiply(terms.joint_inertia, q_ddot) + coupling @ x_ddot
+                 + np.asarray(terms.joint_gravity, float) + friction)
+        w_x = coupling.T @ q_ddot + terms.platform_mass * x_ddot + np.asarray(
+            terms.platform_bias, float)
+        return projected_type2_torque(A, B, type2_wrench(A, B, tau_a, w_x), 0.0)
+
+    return torque
+
+
+def _least_crossing_torque(torque_of, particular, direction) -> tuple[float, np.ndarray]:
+    """``min_a max_i |τ_i(ẍ_0 + a d)|`` (τ is affine in ``a``: a convex piecewise-linear
+    function, minimal where two of ``±τ_i`` meet or one vanishes) and its ``ẍ``."""
+    tau0 = torque_of(particular)
+    slope = torque_of(particular + direction) - tau0
+    candidates = [0.0]
+    for i in range(2):
+        if slope[i] != 0.0:
+            candidates.append(-tau0[i] / slope[i])
+        for sign in (1.0, -1.0):
+            denominator = slope[0] - sign * slope[1]
+            if denominator != 0.0:
+                candidates.append(-(tau0[0] - sign * tau0[1]) / denominator)
+    values = [float(np.abs(tau0 + a * slope).max()) for a in candidates]
+    best = int(np.argmin(values))
+    return values[best], particular + candidates[best] * direction
 
 
 def _raise_unreachable(robot: FiveBar, point, name: str):

@@ -41,6 +41,8 @@ from models.mechanisms.five_bar_sdf import (
     PAPER_SDF_URL,
     PASSIVE_JOINTS,
     PROXIMAL_LINKS,
+    VERTICAL_LOAD_RADIUS,
+    VERTICAL_SDF_PATH,
     five_bar_sdf,
 )
 from models.planning.trajectory import CrossingTrajectory, Leg
@@ -51,6 +53,7 @@ ASYMMETRIC = FiveBar(base_joints=((-0.06, 0.0), (0.055, 0.005)),
                      proximal_inertias=(0.012, 0.015), end_effector_mass=0.45,
                      coulomb_friction=(0.3, 0.4), friction_offsets=(0.05, -0.02))
 FRICTIONLESS = FiveBar(coulomb_friction=(0.0, 0.0), friction_offsets=(0.0, 0.0))
+VERTICAL = FiveBar.vertical_prototype()
 ROBOTS = {"paper": PAPER, "asymmetric": ASYMMETRIC}
 ANALYTIC_PLANT_PORTS = {"inputs": {"actuation": 2},
                         "outputs": {"joint_state": 4, "end_effector_state": 4,
@@ -61,6 +64,65 @@ ANALYTIC_PLANT_PORTS = {"inputs": {"actuation": 2},
 def test_committed_sdf_is_the_generator_output_for_the_paper_prototype():
     assert PAPER_SDF_PATH.read_text(encoding="utf-8") == five_bar_sdf(PAPER), (
         "models/mechanisms/five_bar.sdf is stale: run `python -m models.mechanisms.five_bar_sdf`")
+
+
+def test_committed_vertical_sdf_is_the_generator_output():
+    assert VERTICAL_SDF_PATH.read_text(encoding="utf-8") == five_bar_sdf(
+        VERTICAL, load_radius=VERTICAL_LOAD_RADIUS), (
+        "models/mechanisms/five_bar_vertical.sdf is stale: run "
+        "`python -m models.mechanisms.five_bar_sdf`")
+
+
+def test_vertical_sdf_carries_the_link_inertias_and_a_sphere_load():
+    plant, _ = _parsed_plant(VERTICAL_SDF_PATH.read_text(encoding="utf-8"))
+    context = plant.CreateDefaultContext()
+    for arm in (0, 1):
+        proximal = plant.GetBodyByName(PROXIMAL_LINKS[arm])
+        about_joint = proximal.CalcSpatialInertiaInBodyFrame(context)
+        assert about_joint.get_mass() == pytest.approx(VERTICAL.proximal_masses[arm])
+        assert about_joint.CalcRotationalInertia().get_moments()[2] == pytest.approx(
+            VERTICAL.proximal_inertias[arm], rel=1e-12)
+        np.testing.assert_allclose(about_joint.get_com(),
+                                   [VERTICAL.proximal_com_distances[arm], 0, 0])
+        distal = plant.GetBodyByName(f"distal_{arm + 1}").CalcSpatialInertiaInBodyFrame(context)
+        assert distal.get_mass() == pytest.approx(VERTICAL.distal_masses[arm])
+        np.testing.assert_allclose(distal.get_com(), [VERTICAL.distal_com_distances[arm], 0, 0])
+        about_com = distal.Shift(distal.get_com()).CalcRotationalInertia().get_moments()[2]
+        assert about_com == pytest.approx(VERTICAL.distal_inertias[arm], rel=1e-12)
+    load = plant.GetBodyByName(END_EFFECTOR_LINK)
+    socket = plant.GetBodyByName(END_EFFECTOR_SOCKET_LINK)
+    assert load.default_mass() + socket.default_mass() == pytest.approx(0.5)
+    moment = load.CalcSpatialInertiaInBodyFrame(context).CalcRotationalInertia().get_moments()
+    assert moment[2] == pytest.approx(0.4 * load.default_mass() * VERTICAL_LOAD_RADIUS ** 2)
+    assert plant.GetJointByName("end_effector_bearing").type_name() == "revolute"
+
+
+@pytest.mark.parametrize("load_radius", [None, VERTICAL_LOAD_RADIUS])
+@pytest.mark.parametrize("position, velocity", [((0.06, 0.25), (0.1, -0.2)),
+                                                ((0.02, 0.2), (-0.3, 0.1))])
+def test_vertical_plant_energies_and_gravity_equal_the_analytic_model(load_radius, position,
+                                                                      velocity):
+    """Kinetic energy ½ vᵀM v and potential energy of the multibody tree (gravity in the
+    plane) against the analytic model's; Drake's potential is zero at its own origin, so
+    it is compared by differences between two configurations."""
+    diagram = build_multibody_five_bar(robot=VERTICAL, load_radius=load_radius)
+    plant = multibody_plant_of(diagram)
+    np.testing.assert_allclose(plant.gravity_field().gravity_vector(), [0.0, -9.81, 0.0])
+    energies = []
+    for x, x_dot in ((position, velocity), ((0.06, 0.22), (0.0, 0.0))):
+        context = diagram.CreateDefaultContext()
+        set_multibody_five_bar_state(multibody_five_bar=diagram, root_context=context,
+                                     robot=VERTICAL, end_effector_position=x,
+                                     end_effector_velocity=x_dot)
+        plant_context = plant.GetMyContextFromRoot(context)
+        energies.append((plant.CalcKineticEnergy(plant_context),
+                         plant.CalcPotentialEnergy(plant_context),
+                         VERTICAL.kinetic_energy(np.array(x), np.array(x_dot)),
+                         VERTICAL.potential_energy(np.array(x))))
+    (kinetic, potential, kinetic_model, potential_model), (_, potential_0, _, model_0) = energies
+    assert kinetic == pytest.approx(kinetic_model, rel=1e-6)
+    assert potential - potential_0 == pytest.approx(potential_model - model_0, rel=1e-6,
+                                                     abs=1e-9)
 
 
 def _parsed_plant(sdf_text=None, url=None):
@@ -261,7 +323,22 @@ OPEN_LOOP_CASES = {
     # friction torque being evaluated on the velocity at the start of each step.
     "paper_frictionless": (FRICTIONLESS, Leg(start=(0.0, 0.15), end=(0.03, 0.11),
                                              duration=0.5), 3e-5),
+    # The vertical five-bar: real distal links, gravity in the plane, viscous friction;
+    # its load as a point mass welded to the tip, or as a sphere on a bearing. Within the
+    # paper's bound below the locus; above it, open loop, the robot holds an unstable
+    # equilibrium (gravity), which amplifies the first-order step error tenfold during the
+    # hold (still first order in the step: the ratio check below).
+    "vertical": (VERTICAL, Leg(start=(0.06, 0.16), end=(0.09, 0.13), duration=0.5), 2.5e-4),
+    "vertical_sphere_load": (VERTICAL, Leg(start=(0.06, 0.16), end=(0.03, 0.13), duration=0.5),
+                             2.5e-4),
+    "vertical_upper_unstable": (VERTICAL, Leg(start=(0.06, 0.25), end=(0.09, 0.21),
+                                              duration=0.5), 3e-3),
 }
+LOAD_RADIUS = {"vertical_sphere_load": VERTICAL_LOAD_RADIUS}
+# Below the locus the vertical robot's difference is ten times smaller than the paper's and
+# converges more slowly than first order at these steps (a part of it does not shrink
+# with the step: the compliant constraint and the explicit friction); it still shrinks.
+MIN_CONVERGENCE_RATIO = {"vertical": 1.25, "vertical_sphere_load": 1.25}
 HOLD = 0.1  # [s] simulated after the leg, at rest
 BASE_TIME_STEP = 1e-3
 
@@ -284,10 +361,11 @@ def _analytic_motion(robot, torque, start, duration):
     return solution.sol
 
 
-def _multibody_motion(robot, torque, start, duration, time_step):
+def _multibody_motion(robot, torque, start, duration, time_step, load_radius=None):
     builder = DiagramBuilder()
     plant = builder.AddSystem(build_multibody_five_bar(
-        robot=robot, time_step=time_step, initial_end_effector_position=start))
+        robot=robot, time_step=time_step, initial_end_effector_position=start,
+        load_radius=load_radius))
     source = builder.AddSystem(TrajectorySource(torque))
     source.set_name("torque_history")
     builder.Connect(source.get_output_port(), plant.GetInputPort("actuation"))
@@ -325,18 +403,18 @@ def test_same_torque_history_gives_the_same_motion_as_the_analytic_plant(case):
 
     differences, closures = {}, {}
     for time_step in (BASE_TIME_STEP, BASE_TIME_STEP / 2):
-        times, states, closures[time_step] = _multibody_motion(robot, torque, leg.start,
-                                                               duration, time_step)
+        times, states, closures[time_step] = _multibody_motion(
+            robot, torque, leg.start, duration, time_step, LOAD_RADIUS.get(case))
         reference = analytic(times)
         differences[time_step] = np.linalg.norm(states[:2] - reference[:2], axis=0).max()
     coarse, fine = differences[BASE_TIME_STEP], differences[BASE_TIME_STEP / 2]
     print(f"\n{case}: max |x_MBP − x_analytic| = {coarse * 1e6:.1f} µm at 1 ms, "
           f"{fine * 1e6:.1f} µm at 0.5 ms; max loop-closure error "
           f"{closures[BASE_TIME_STEP] * 1e6:.3f} µm at 1 ms")
-    assert coarse < bound
+    assert coarse < bound, (coarse, fine)
     # First-order convergence in the time step: the difference is the discrete plant's
     # integration error, not a difference of model.
-    assert 1.6 < coarse / fine < 2.5
+    assert MIN_CONVERGENCE_RATIO.get(case, 1.6) < coarse / fine < 2.5
     # The ball constraint is compliant; its error goes as the time step squared.
     assert closures[BASE_TIME_STEP] < 1e-5
     assert closures[BASE_TIME_STEP] / closures[BASE_TIME_STEP / 2] > 3.0
