@@ -23,10 +23,12 @@ controller relies on, and refuses a plan with a message naming the value and the
   and ``d`` is the direction of the aligned distal links: eq. (59), ``ẍ ⊥ ker A``.
   ``acceleration`` may be a vector (the angle between ``ẍ − ẍ_0`` and ``d`` must be below
   ``criterion_tolerance_deg``) or a scalar ``a`` along the line;
-- when the robot states a ``torque_limit``, some admissible acceleration must need no
-  more torque at the crossing (the limit of the robust law: the projected solve of
-  ``J_T2ᵀ τ = w_T2``); a crossing whose whole line needs more is refused with the least
-  torque found and the limit;
+- the line always exists (``row·n = M_xx > 0``: the paper's proof of eq. 37), so what can
+  make a crossing inconsistent is the chosen acceleration: when the robot states a
+  ``torque_limit``, the torque the crossing needs (the robust law's limit there, the
+  projected solve of ``J_T2ᵀ τ = w_T2``, which on the locus is one scalar ``v1ᵀ w_T2``
+  times a fixed vector) must stay within it; a crossing that exceeds it is refused with
+  the value, the limit and the magnitude ``a`` on the line that needs no torque;
 - ``det A`` changes sign exactly once on a crossing leg, inside its window, and never on
   a plain leg (the B→A velocity printed in Table 2 fails this: it crosses four times).
 
@@ -253,14 +255,16 @@ class CrossingTrajectory:
                     f"limit {self.criterion_tolerance_deg:.2f}°")
         torque_of = _crossing_torque(self.robot, locus_point, q, velocity)
         torque = torque_of(acceleration)
-        if self.robot.torque_limit is not None:
-            least, best = _least_crossing_torque(torque_of, particular, direction)
-            if least > self.robot.torque_limit:
-                raise TrajectoryError(
-                    f"{label}: no admissible acceleration crosses at velocity {velocity} m/s "
-                    f"within the torque limit: the least peak torque on the admissible line "
-                    f"is {least:.3f} N·m (at ẍ = {best} m/s²); limit "
-                    f"{self.robot.torque_limit:.3f} N·m")
+        limit = self.robot.torque_limit
+        if limit is not None and float(np.abs(torque).max()) > limit:
+            tau0, tau1 = torque_of(particular), torque_of(particular + direction)
+            slope = tau1 - tau0
+            k = int(np.argmax(np.abs(slope)))
+            free = -tau0[k] / slope[k] if slope[k] != 0.0 else math.nan
+            raise TrajectoryError(
+                f"{label}: acceleration {acceleration} m/s² needs {torque} N·m at the "
+                f"crossing, beyond the torque limit {limit:.3g} N·m (on the admissible line, "
+                f"magnitude {free:.4g} m/s² needs none)")
         tsi, tso = t0 + ts - half, t0 + ts + half
         window_piece = _Piece(tsi, tso, np.array([point - velocity * half
                                                   + 0.5 * acceleration * half**2,
@@ -431,24 +435,6 @@ def _crossing_torque(robot: FiveBar, x, q, x_dot):
         return projected_type2_torque(A, B, type2_wrench(A, B, tau_a, w_x), 0.0)
 
     return torque
-
-
-def _least_crossing_torque(torque_of, particular, direction) -> tuple[float, np.ndarray]:
-    """``min_a max_i |τ_i(ẍ_0 + a d)|`` (τ is affine in ``a``: a convex piecewise-linear
-    function, minimal where two of ``±τ_i`` meet or one vanishes) and its ``ẍ``."""
-    tau0 = torque_of(particular)
-    slope = torque_of(particular + direction) - tau0
-    candidates = [0.0]
-    for i in range(2):
-        if slope[i] != 0.0:
-            candidates.append(-tau0[i] / slope[i])
-        for sign in (1.0, -1.0):
-            denominator = slope[0] - sign * slope[1]
-            if denominator != 0.0:
-                candidates.append(-(tau0[0] - sign * tau0[1]) / denominator)
-    values = [float(np.abs(tau0 + a * slope).max()) for a in candidates]
-    best = int(np.argmin(values))
-    return values[best], particular + candidates[best] * direction
 
 
 def _raise_unreachable(robot: FiveBar, point, name: str):
