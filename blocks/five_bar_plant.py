@@ -26,10 +26,13 @@ def FiveBarPlant_(T):
             - end_effector_state
             - assembly_mode
 
-        Continuous state ``[x, y, ẋ, ẏ]`` [m, m/s]. Dynamics (DESIGN.md §3), with
-        ``J = −B⁻¹A`` (``q̇ = J ẋ``):
-        ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f(q̇)) + Jᵀ Z B⁻¹ b``, friction of eq. (58) with
-        ``sign`` smoothed as ``tanh(q̇/v)`` (``v = friction_smoothing_velocity``).
+        Continuous state ``[x, y, ẋ, ẏ]`` [m, m/s]. Dynamics
+        (:meth:`~models.mechanisms.five_bar.FiveBar.forward_dynamics`), with ``J = −B⁻¹A``
+        (``q̇ = J ẋ``): ``M ẍ = Jᵀ(τ − f − g_q) + (Jᵀ M_qq + M_xq) B⁻¹ b − c_x − g_x``,
+        ``M = M_xx I + Jᵀ M_qq J + Jᵀ M_qx + M_xq J`` (the paper's robot:
+        ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f(q̇)) + Jᵀ Z B⁻¹ b``), friction of eq. (58) with
+        ``sign`` smoothed as ``tanh(q̇/v)`` (``v = friction_smoothing_velocity``) plus the
+        robot's viscous term, gravity in the plane of the robot.
 
         Ports: ``actuation`` ``τ = (τ11, τ21)`` [N·m]; ``joint_state``
         ``[q11, q21, q̇11, q̇21]`` [rad, rad/s] (what the encoders see: inverse geometry of
@@ -40,14 +43,15 @@ def FiveBarPlant_(T):
         Numeric parameter 0: the dynamic parameters of
         :meth:`~models.mechanisms.five_bar.FiveBar.dynamic_parameter_vector` (a context may vary
         them;
-        on AutoDiffXd their values are used, without derivatives). The geometry is fixed
-        at construction.
+        on AutoDiffXd their values are used, without derivatives). The geometry and the
+        general model's fields (link masses, centres of mass, distal inertias, gravity,
+        viscous friction) are fixed at construction.
 
         Limits: raises :class:`~models.mechanisms.five_bar.Type1SingularityError` when the state
         comes
         within ``type1_margin`` (sine of a proximal–distal angle) of the workspace
         boundary, and ``ValueError`` if it leaves the workspace: end-effector coordinates
-        break down there. Not designed for: gravity (horizontal plane), link flexibility.
+        break down there. Not designed for: link flexibility, joint limits.
         """
 
         def _construct(self, *, robot: FiveBar | None = None,
