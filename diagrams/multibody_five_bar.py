@@ -5,7 +5,7 @@
 
 - input ``actuation``: the two base-joint torques ``τ = (τ11, τ21)`` [N·m];
 - output ``joint_state``: ``[q11, q21, q̇11, q̇21]`` [rad, rad/s], the base joints' angles,
-  i.e. the absolute angles of the proximal links from the x axis (DESIGN.md §3);
+  i.e. the absolute angles of the proximal links from the x axis;
 - output ``end_effector_state``: ``[x, y, ẋ, ẏ]`` [m, m/s], the ``end_effector`` body's
   origin (the tip of ``distal_1``) from the plant's kinematics;
 - output ``assembly_mode``: ``[sign det A]`` (±1; 0 exactly on the locus, as the analytic
@@ -14,7 +14,7 @@
 
 Inside: the SDF of :func:`models.mechanisms.five_bar_sdf.five_bar_sdf` (two serial arms) on a
 discrete MultibodyPlant with a SAP-family solver, the loop closed by a ball constraint
-between the two distal tips (``AddBallConstraint`` needs SAP, DESIGN.md §7), and
+between the two distal tips (``AddBallConstraint`` needs a SAP-family discrete solver), and
 :class:`FiveBarActuatorFriction`, which subtracts the friction of eq. (58),
 ``f = f_c ⊙ tanh(q̇/v) + f_off`` (:meth:`FiveBar.friction_torque`, smoothed by
 ``robot.friction_smoothing_velocity``) evaluated on the plant's base-joint velocities, so

@@ -1,5 +1,5 @@
 """End-effector state from joint encoders: the five-bar's forward geometric model selected
-by assembly mode, and the velocity with its unobservable kernel component (DESIGN.md §5).
+by assembly mode, and the velocity with its unobservable kernel component.
 
 Branch selection: the two forward-geometry solutions merge on the Type 2 locus. Choosing
 the solution nearest the *previous estimate* fails there (the old branch stays closest

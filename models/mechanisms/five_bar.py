@@ -586,7 +586,7 @@ class FiveBar:
         return np.array([(r2y * g1 - r1y * g2) / det, (r1x * g2 - r2x * g1) / det])
 
     def inverse_geometry_jacobian(self, x, q=None) -> np.ndarray:
-        """``∂q/∂x = −B⁻¹ A`` (the IGM's Jacobian, ``J`` of DESIGN.md §3)."""
+        """``∂q/∂x = −B⁻¹ A`` (the IGM's Jacobian ``J``, so that ``q̇ = J ẋ``)."""
         q = self.inverse_geometry(x) if q is None else q
         r1x, r1y, r2x, r2y, b11, b22 = self.arm_terms(x, q)
         self._check_type1(b11, b22, x)

@@ -101,7 +101,8 @@ class TrajectoryError(ValueError):
 
 
 def paper_legs() -> list[Leg]:
-    """Table 2 as legs, with the B→A erratum of DESIGN.md §4 (velocity ``(0, +0.374)``)."""
+    """Table 2 as legs, with the B→A erratum: Table 2 prints ``(0, −0.374)``, which
+    crosses the locus three more times; the velocity that crosses once is ``(0, +0.374)``."""
     s = (-0.048, 0.067)
     return [
         Leg(start=(0.0, 0.15), end=(0.0, 0.02), duration=0.7,

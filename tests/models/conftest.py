@@ -35,7 +35,8 @@ def fd_jacobian(f, x, step: float = 1e-6):
 
 
 def loop_closure(robot: FiveBar, x, q):
-    """Independent ``h_i = ½(|x − E_i|² − l2_i²)`` from the definitions of DESIGN.md §3."""
+    """Independent ``h_i = ½(|x − E_i|² − l2_i²)``, the elbows built from the base joints
+    and the proximal angles."""
     h = []
     for arm in (0, 1):
         base = np.asarray(robot.base_joints[arm])
