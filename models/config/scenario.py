@@ -22,6 +22,7 @@ from pydrake.common.yaml import yaml_dump_typed
 from models.config.loading import parse_yaml_mapping, read_yaml_mapping, typed_from_data
 from models.config.sections import (
     ControllerSection,
+    ModelScaleConfig,
     ScenarioError,
     ScenarioSetup,
     SensorSection,
@@ -56,6 +57,7 @@ CONTROLLER_KINDS = (*LAW_KINDS, "tvlqr")
 #: Longest leg a scenario may plan [s] (the planner samples each leg finely).
 MAX_LEG_DURATION = 600.0
 MAX_LEGS = 100
+CONTROLLER_MODELS = ("full", "lumped")
 
 
 _PAPER = FiveBar.paper_prototype()
@@ -76,6 +78,16 @@ class RobotConfig:
     coulomb_friction: list[float] = field(default_factory=lambda: list(_PAPER.coulomb_friction))
     friction_offsets: list[float] = field(default_factory=lambda: list(_PAPER.friction_offsets))
     friction_smoothing_velocity: float = _PAPER.friction_smoothing_velocity
+    proximal_masses: list[float] = field(default_factory=lambda: list(_PAPER.proximal_masses))
+    proximal_com_distances: list[float] = field(
+        default_factory=lambda: list(_PAPER.proximal_com_distances))
+    distal_masses: list[float] = field(default_factory=lambda: list(_PAPER.distal_masses))
+    distal_com_distances: list[float] = field(
+        default_factory=lambda: list(_PAPER.distal_com_distances))
+    distal_inertias: list[float] = field(default_factory=lambda: list(_PAPER.distal_inertias))
+    gravity: list[float] = field(default_factory=lambda: list(_PAPER.gravity))
+    viscous_friction: list[float] = field(default_factory=lambda: list(_PAPER.viscous_friction))
+    torque_limit: float | None = _PAPER.torque_limit
 
     def to_five_bar(self) -> FiveBar:
         """The robot, every entry checked (shape and finiteness here, physics in
@@ -86,8 +98,12 @@ class RobotConfig:
         for index, point in enumerate(self.base_joints):
             check_vector(f"robot.base_joints[{index}]", point, 2, "m")
         for name in ("proximal_lengths", "distal_lengths", "proximal_inertias",
-                     "coulomb_friction", "friction_offsets"):
+                     "coulomb_friction", "friction_offsets", "proximal_masses",
+                     "proximal_com_distances", "distal_masses", "distal_com_distances",
+                     "distal_inertias", "gravity", "viscous_friction"):
             check_vector(f"robot.{name}", getattr(self, name), 2)
+        if self.torque_limit is not None:
+            check_positive("robot.torque_limit", self.torque_limit, "N·m")
         if not isinstance(self.working_mode, list) or len(self.working_mode) != 2 \
                 or any(w not in (1, -1) for w in self.working_mode):
             raise ScenarioError(f"robot.working_mode = {self.working_mode!r} must be two "
@@ -104,7 +120,15 @@ class RobotConfig:
                            end_effector_mass=self.end_effector_mass,
                            coulomb_friction=tuple(self.coulomb_friction),
                            friction_offsets=tuple(self.friction_offsets),
-                           friction_smoothing_velocity=self.friction_smoothing_velocity)
+                           friction_smoothing_velocity=self.friction_smoothing_velocity,
+                           proximal_masses=tuple(self.proximal_masses),
+                           proximal_com_distances=tuple(self.proximal_com_distances),
+                           distal_masses=tuple(self.distal_masses),
+                           distal_com_distances=tuple(self.distal_com_distances),
+                           distal_inertias=tuple(self.distal_inertias),
+                           gravity=tuple(self.gravity),
+                           viscous_friction=tuple(self.viscous_friction),
+                           torque_limit=self.torque_limit)
         except ValueError as error:
             raise ScenarioError(f"robot: {error}") from None
 
@@ -228,16 +252,32 @@ class TvlqrConfig:
 
 
 @dataclass
+class FiveBarModelScaleConfig(ModelScaleConfig):
+    """Multiplicative errors of the controller's model
+    (:class:`~models.config.sections.ModelScaleConfig`) and, for a robot with massive
+    links, ``link_mass`` on the links' masses and distal inertias and ``center_of_mass``
+    on their centre-of-mass distances (:meth:`FiveBar.with_model_scale`)."""
+
+    link_mass: float = 1.0
+    center_of_mass: float = 1.0
+
+
+@dataclass
 class ControllerConfig(ControllerSection):
     """The five-bar's controller (:class:`models.config.sections.ControllerSection`):
     ``kind`` robust | classical | pd | tvlqr (the peer method, its weights in ``tvlqr``);
     ``epsilon``/``epsilon_s``: thresholds of eqs. (39)/(52), in (0, 0.5); the
     estimator's σ blend uses the same ``epsilon``, and ``tvlqr`` the robust law's for its
-    nominal torque."""
+    nominal torque. ``model``: full (the robot's own model) | lumped (the paper's
+    simplified model of it, :meth:`FiveBar.lumped_model`: distal masses at the tip, no
+    gravity)."""
+
+    model_scale: FiveBarModelScaleConfig = field(default_factory=FiveBarModelScaleConfig)
 
     epsilon: float = 0.1
     epsilon_s: float = 0.1
     tvlqr: TvlqrConfig = field(default_factory=TvlqrConfig)
+    model: str = "full"
 
 
 @dataclass
@@ -324,6 +364,7 @@ class Scenario:
         for name in ("epsilon", "epsilon_s"):
             check_blend_threshold(f"controller.{name}", getattr(c, name))
         c.tvlqr.check()
+        check_choice("controller.model", c.model, CONTROLLER_MODELS)
         self.sensors.check(c.period)
         e = self.estimator
         check_choice("estimator.kernel_velocity", e.kernel_velocity, KERNEL_VELOCITY_SOURCES)
@@ -344,12 +385,15 @@ class Scenario:
         """The setup of this checked scenario for ``robot`` and ``trajectory`` (analysis
         uses it for a frictionless robot held at a point,
         :class:`models.planning.trajectory.HoldPosition`): the controller's model is
-        ``robot`` scaled by ``controller.model_scale``, the law this section's (for
+        ``robot`` (or with ``controller.model: lumped`` its simplified model) scaled by
+        ``controller.model_scale``, the law this section's (for
         ``tvlqr``, the robust law: it gives the TVLQR's nominal torque)."""
         c = self.controller
         scale = c.model_scale
-        model = robot.with_model_scale(inertia=scale.inertia, mass=scale.mass,
-                                       friction=scale.friction)
+        known = robot.lumped_model() if c.model == "lumped" else robot
+        model = known.with_model_scale(inertia=scale.inertia, mass=scale.mass,
+                                       friction=scale.friction, link_mass=scale.link_mass,
+                                       center_of_mass=scale.center_of_mass)
         try:
             law = ControlLaw(model=model, kind="robust" if c.kind == "tvlqr" else c.kind,
                              gains=JointGains.from_natural_frequency(c.natural_frequency,
