@@ -45,7 +45,11 @@ import math
 
 import numpy as np
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import DiscreteContactApproximation, MultibodyPlant
+from pydrake.multibody.plant import (
+    AddMultibodyPlantSceneGraph,
+    DiscreteContactApproximation,
+    MultibodyPlant,
+)
 from pydrake.systems.framework import (
     Context,
     Diagram,
@@ -59,14 +63,15 @@ from models.mechanisms.five_bar_sdf import (
     ACTUATED_JOINTS,
     DISTAL_LINKS,
     END_EFFECTOR_LINK,
-    PASSIVE_JOINTS,
     distal_tip_in_distal_frame,
     five_bar_sdf,
+    multibody_joint_configuration,
 )
 
 PLANT_NAME = "plant"
 FRICTION_NAME = "actuator_friction"
 OUTPUTS_NAME = "multibody_outputs"
+SCENE_GRAPH_NAME = "scene_graph"
 DEFAULT_DIAGRAM_NAME = "multibody_five_bar"
 CONTACT_APPROXIMATIONS = {
     "sap": DiscreteContactApproximation.kSap,
@@ -75,41 +80,11 @@ CONTACT_APPROXIMATIONS = {
 }
 
 
-def multibody_joint_configuration(*, robot: FiveBar, end_effector_position,
-                                  end_effector_velocity=(0.0, 0.0)) -> dict:
-    """Angles and rates of the four SDF joints that put the end-effector at ``x`` with
-    velocity ``ẋ``, in the robot's working mode.
-
-    Returns ``{joint name: (angle [rad], rate [rad/s])}``. Base joints: ``q`` from
-    :meth:`FiveBar.inverse_geometry`, ``q̇ = −B⁻¹A ẋ``. Elbow joints: the distal link's
-    angle relative to the proximal one, ``θ_i = atan2(x − E_i) − q_i`` (wrapped to
-    ``(−π, π]``) and ``θ̇_i = ((x − E_i) × (ẋ − Ė_i))/l2_i² − q̇_i`` with
-    ``Ė_i = l1_i q̇_i (−sin q_i, cos q_i)``. Raises ``ValueError`` (naming the point) when
-    an arm cannot reach ``x`` and at a Type 1 singularity.
-    """
-    x = np.asarray(end_effector_position, dtype=float).reshape(2)
-    x_dot = np.asarray(end_effector_velocity, dtype=float).reshape(2)
-    q = robot.inverse_geometry(x)
-    q_dot = robot.joint_velocity(x, q, x_dot)
-    elbows = robot.elbows(q)
-    configuration = {}
-    for arm in (0, 1):
-        l1 = robot.proximal_lengths[arm]
-        r = x - elbows[arm]
-        elbow_velocity = l1 * q_dot[arm] * np.array([-math.sin(q[arm]), math.cos(q[arm])])
-        r_dot = x_dot - elbow_velocity
-        absolute_angle = math.atan2(r[1], r[0])
-        relative_angle = math.remainder(absolute_angle - q[arm], 2.0 * math.pi)
-        absolute_rate = (r[0] * r_dot[1] - r[1] * r_dot[0]) / float(r @ r)
-        configuration[ACTUATED_JOINTS[arm]] = (float(q[arm]), float(q_dot[arm]))
-        configuration[PASSIVE_JOINTS[arm]] = (relative_angle, absolute_rate - q_dot[arm])
-    return configuration
-
-
 def build_multibody_five_bar(*, robot: FiveBar, time_step: float = 1e-3,
                              initial_end_effector_position=(0.0, 0.15),
                              contact_approximation: str = "sap",
-                             name: str = DEFAULT_DIAGRAM_NAME) -> Diagram:
+                             name: str = DEFAULT_DIAGRAM_NAME,
+                             scene_graph: bool = False) -> Diagram:
     """A Diagram with the ports of ``FiveBarPlant`` around a discrete MultibodyPlant.
 
     ``time_step`` [s] is the plant's period (SAP needs a discrete plant);
@@ -120,6 +95,13 @@ def build_multibody_five_bar(*, robot: FiveBar, time_step: float = 1e-3,
     (the MultibodyPlant, reachable with ``GetSubsystemByName("plant")``),
     ``actuator_friction`` (:class:`FiveBarActuatorFriction`), ``multibody_outputs``
     (:class:`FiveBarMultibodyOutputs`).
+
+    ``scene_graph=True`` registers the plant's (visual) geometry with a ``SceneGraph``
+    inside the diagram (``AddMultibodyPlantSceneGraph``: the same
+    ``MultibodyPlant(time_step)``; subsystem ``scene_graph``) and exports its
+    ``query_object`` output, so the plant's own poses can drive a ``MeshcatVisualizer``
+    (:func:`diagrams.visualization.add_five_bar_visualizer`); the dynamics are unchanged
+    (no collision geometry).
     """
     time_step = float(time_step)
     if not (math.isfinite(time_step) and time_step > 0.0):
@@ -129,7 +111,11 @@ def build_multibody_five_bar(*, robot: FiveBar, time_step: float = 1e-3,
         raise ValueError(f"contact_approximation must be one of "
                          f"{sorted(CONTACT_APPROXIMATIONS)}, got {contact_approximation!r}")
     builder = DiagramBuilder()
-    plant = builder.AddSystem(MultibodyPlant(time_step))
+    if scene_graph:
+        plant, scene = AddMultibodyPlantSceneGraph(builder, time_step)
+        scene.set_name(SCENE_GRAPH_NAME)
+    else:
+        plant = builder.AddSystem(MultibodyPlant(time_step))
     plant.set_name(PLANT_NAME)
     plant.set_discrete_contact_approximation(CONTACT_APPROXIMATIONS[contact_approximation])
     (model,) = Parser(plant).AddModelsFromString(five_bar_sdf(robot), "sdf")
@@ -163,6 +149,8 @@ def build_multibody_five_bar(*, robot: FiveBar, time_step: float = 1e-3,
     builder.ExportInput(friction.GetInputPort("actuation"), "actuation")
     for port in ("joint_state", "end_effector_state", "assembly_mode"):
         builder.ExportOutput(outputs.GetOutputPort(port), port)
+    if scene_graph:
+        builder.ExportOutput(scene.get_query_output_port(), "query_object")
     diagram = builder.Build()
     diagram.set_name(name)
     return diagram

@@ -41,12 +41,22 @@ the base joints keep the default (unlimited) effort. Friction (eq. 58) is not in
 Visual geometry only (no collision): cylinders along the links, boxes and spheres at the
 joints, stacked in z so the arms can be seen over one another. The distal links share one
 layer, so both tips lie at the same height.
+
+For drawing the slotted five-bar, ``five_bar_sdf(robot, slot_pivot=A3)`` adds the guide: a
+link ``slot_guide`` on a revolute joint ``slot_joint`` of the base at ``A3`` (angle ``θ``
+from the x axis), drawn as a translucent bar along its +x through the pivot (visual only:
+the dynamics of the slotted mechanism are those of
+:class:`models.mechanisms.slotted_five_bar.SlottedFiveBar`, not of this model).
+:func:`multibody_joint_configuration` gives the joint values that put the model at an
+end-effector point.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
+
+import numpy as np
 
 from models.mechanisms.five_bar import FiveBar
 
@@ -63,6 +73,8 @@ PROXIMAL_LINKS = ("proximal_1", "proximal_2")
 DISTAL_LINKS = ("distal_1", "distal_2")
 END_EFFECTOR_LINK = "end_effector"
 END_EFFECTOR_SOCKET_LINK = "end_effector_socket"
+SLOT_LINK = "slot_guide"  # only with ``slot_pivot``
+SLOT_JOINT = "slot_joint"
 END_EFFECTOR_MASS_SHARE_ON_ARM_2 = 0.5  # fraction of m3R carried by distal_2's tip
 
 NEGLIGIBLE_MASS = 1e-6  # [kg] distal links (their mass is lumped in zz_i1R and m3R)
@@ -76,6 +88,9 @@ LINK_RADIUS = 0.004  # [m]
 JOINT_RADIUS = 0.006  # [m]
 HOUSING_RADIUS = 0.009  # [m]
 END_EFFECTOR_RADIUS = 0.008  # [m]
+SLOT_LAYER = 0.024  # [m] z of the slot guide, over the distal links
+SLOT_WIDTH = 0.01  # [m]
+SLOT_LENGTH = 0.1  # [m] default length of the drawn guide, centred on the pivot
 
 _COLORS = {
     "base": "0.35 0.35 0.38 1",
@@ -83,6 +98,7 @@ _COLORS = {
     "distal": "0.90 0.55 0.10 1",
     "joint": "0.20 0.20 0.20 1",
     "end_effector": "0.80 0.10 0.10 1",
+    "slot": "0.10 0.60 0.60 0.55",
 }
 
 
@@ -159,11 +175,14 @@ def _revolute(name: str, parent: str, child: str, actuated: bool) -> str:
             f"    </joint>\n")
 
 
-def five_bar_sdf(robot: FiveBar) -> str:
+def five_bar_sdf(robot: FiveBar, *, slot_pivot=None, slot_length: float = SLOT_LENGTH) -> str:
     """SDFormat 1.9 text of ``robot`` (geometry and base parameters), the loop left open.
 
     In the model's zero configuration every link points along +x; joint angles
-    ``(q11, q21)`` of the base joints are the paper's active joint angles.
+    ``(q11, q21)`` of the base joints are the paper's active joint angles. With
+    ``slot_pivot`` ``A3`` [m], the slotted five-bar's guide is added (link
+    :data:`SLOT_LINK`, joint :data:`SLOT_JOINT`, a bar of ``slot_length`` [m] centred on
+    the pivot; mass and inertia negligible).
     """
     (a1x, a1y), (a2x, a2y) = robot.base_joints
     parts = [
@@ -217,6 +236,19 @@ def five_bar_sdf(robot: FiveBar) -> str:
         _inertial(share_2 * robot.end_effector_mass, NEGLIGIBLE_INERTIA),
         "    </link>\n",
     ]
+    if slot_pivot is not None:
+        px, py = (float(v) for v in slot_pivot)
+        parts += [
+            f"    <link name=\"{SLOT_LINK}\">\n",
+            f"      <pose relative_to=\"base\">{_numbers(px, py, SLOT_LAYER, 0, 0, 0)}</pose>\n",
+            _inertial(NEGLIGIBLE_MASS, NEGLIGIBLE_INERTIA),
+            _visual(f"{SLOT_LINK}_bar", (0, 0, 0, 0, 0, 0),
+                    _box(float(slot_length), SLOT_WIDTH, 0.002), _COLORS["slot"]),
+            _visual(f"{SLOT_LINK}_pivot", (0, 0, 0, 0, 0, 0),
+                    _cylinder(JOINT_RADIUS, 0.004), _COLORS["joint"]),
+            "    </link>\n",
+            _revolute(SLOT_JOINT, "base", SLOT_LINK, False),
+        ]
     for arm in (0, 1):
         parts.append(_revolute(ACTUATED_JOINTS[arm], "base", PROXIMAL_LINKS[arm], True))
         parts.append(_revolute(PASSIVE_JOINTS[arm], PROXIMAL_LINKS[arm], DISTAL_LINKS[arm],
@@ -235,6 +267,40 @@ def five_bar_sdf(robot: FiveBar) -> str:
         "</sdf>\n",
     ]
     return "".join(parts)
+
+
+def multibody_joint_configuration(*, robot: FiveBar, end_effector_position,
+                                  end_effector_velocity=(0.0, 0.0),
+                                  joint_positions=None) -> dict:
+    """Angles and rates of the four SDF joints that put the end-effector at ``x`` with
+    velocity ``ẋ``, in the robot's working mode.
+
+    Returns ``{joint name: (angle [rad], rate [rad/s])}``. Base joints: ``q`` from
+    :meth:`FiveBar.inverse_geometry` (or ``joint_positions`` [rad], e.g. logged encoder
+    angles, when given), ``q̇ = −B⁻¹A ẋ``. Elbow joints: the distal link's angle relative to
+    the proximal one, ``θ_i = atan2(x − E_i) − q_i`` (wrapped to ``(−π, π]``) and
+    ``θ̇_i = ((x − E_i) × (ẋ − Ė_i))/l2_i² − q̇_i`` with
+    ``Ė_i = l1_i q̇_i (−sin q_i, cos q_i)``. Raises ``ValueError`` (naming the point) when
+    an arm cannot reach ``x`` and at a Type 1 singularity.
+    """
+    x = np.asarray(end_effector_position, dtype=float).reshape(2)
+    x_dot = np.asarray(end_effector_velocity, dtype=float).reshape(2)
+    q = (robot.inverse_geometry(x) if joint_positions is None
+         else np.asarray(joint_positions, dtype=float).reshape(2))
+    q_dot = robot.joint_velocity(x, q, x_dot)
+    elbows = robot.elbows(q)
+    configuration = {}
+    for arm in (0, 1):
+        l1 = robot.proximal_lengths[arm]
+        r = x - elbows[arm]
+        elbow_velocity = l1 * q_dot[arm] * np.array([-math.sin(q[arm]), math.cos(q[arm])])
+        r_dot = x_dot - elbow_velocity
+        absolute_angle = math.atan2(r[1], r[0])
+        relative_angle = math.remainder(absolute_angle - q[arm], 2.0 * math.pi)
+        absolute_rate = (r[0] * r_dot[1] - r[1] * r_dot[0]) / float(r @ r)
+        configuration[ACTUATED_JOINTS[arm]] = (float(q[arm]), float(q_dot[arm]))
+        configuration[PASSIVE_JOINTS[arm]] = (relative_angle, absolute_rate - q_dot[arm])
+    return configuration
 
 
 def write_paper_sdf(path: Path = PAPER_SDF_PATH) -> Path:
