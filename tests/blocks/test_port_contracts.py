@@ -84,9 +84,24 @@ def _multibody_outputs():
     return adapter.GetSubsystemByName("multibody_outputs")
 
 
+def _visual_positions():
+    from pydrake.geometry import SceneGraph
+
+    from blocks.visual_positions import FiveBarVisualPositions
+    from diagrams.visualization import add_visual_five_bar_plant
+    from models.mechanisms.five_bar_sdf import ACTUATED_JOINTS, PASSIVE_JOINTS
+
+    plant = add_visual_five_bar_plant(SceneGraph(), ROBOT)
+    return FiveBarVisualPositions(
+        robot=ROBOT, num_positions=plant.num_positions(),
+        position_indices={name: plant.GetJointByName(name).position_start()
+                          for name in (*ACTUATED_JOINTS, *PASSIVE_JOINTS)})
+
+
 FLOAT_ONLY_BLOCKS = {
     "actuator_friction": lambda: FiveBarActuatorFriction(robot=ROBOT),
     "multibody_outputs": _multibody_outputs,
+    "visual_positions": _visual_positions,
 }
 
 # (block, input, output, direct feedthrough?) as the docstrings state.
