@@ -26,6 +26,7 @@ from models.config.sections import (
     ScenarioSetup,
     SensorSection,
     SimulationSection,
+    VisualizationSection,
     check_blend_threshold,
     check_choice,
     check_integer,
@@ -275,6 +276,7 @@ class Scenario:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    visualization: VisualizationSection = field(default_factory=VisualizationSection)
 
     # ------------------------------------------------------------- validation
     def check(self):

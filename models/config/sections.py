@@ -228,6 +228,14 @@ class SimulationSection:
                                target_realtime_rate=0.0, publish_every_time_step=False)
 
 
+@dataclass
+class VisualizationSection:
+    """``meshcat``: draw the run live in Meshcat (the robot from its SDF, the Type 2 locus,
+    the planned path); Drake prints the viewer's URL (:mod:`diagrams.visualization`)."""
+
+    meshcat: bool = False
+
+
 # ----------------------------------------------------------------------------- setup
 @dataclass(frozen=True)
 class ScenarioSetup:

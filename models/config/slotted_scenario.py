@@ -27,6 +27,7 @@ from models.config.sections import (
     ScenarioSetup,
     SensorSection,
     SimulationSection,
+    VisualizationSection,
     check_blend_threshold,
     check_choice,
     check_integer,
@@ -162,6 +163,7 @@ class SlottedScenario:
     controller: SlottedControllerConfig = field(default_factory=SlottedControllerConfig)
     sensors: SlottedSensorConfig = field(default_factory=SlottedSensorConfig)
     simulation: SlottedSimulationConfig = field(default_factory=SlottedSimulationConfig)
+    visualization: VisualizationSection = field(default_factory=VisualizationSection)
 
     # ------------------------------------------------------------- validation
     def validate(self) -> ScenarioSetup:
