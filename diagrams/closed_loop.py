@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -36,13 +37,15 @@ ROLE_SUBSYSTEMS = ("trajectory_source", "controller")
 @dataclass
 class ClosedLoop:
     """A built closed loop: the Diagram, the validated setup it was built from, the name
-    of its plant subsystem and the layout of its log (see :func:`add_loggers`).
-    Subsystems are found through the Diagram (:meth:`subsystem`)."""
+    of its plant subsystem, the layout of its log (see :func:`add_loggers`) and the
+    ``Meshcat`` it draws in (``None`` without live visualization). Subsystems are found
+    through the Diagram (:meth:`subsystem`)."""
 
     diagram: Diagram
     setup: ScenarioSetup
     plant_name: str
     loggers: dict = field(default_factory=dict)
+    meshcat: Any = None
 
     def subsystem(self, name: str):
         return self.diagram.GetSubsystemByName(name)

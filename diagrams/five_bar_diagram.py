@@ -13,6 +13,7 @@ from blocks.state_estimator import FiveBarStateEstimator
 from blocks.trajectory_source import FiveBarTrajectorySource
 from diagrams.closed_loop import ClosedLoop, ClosedLoopRun, add_loggers, common_metrics
 from diagrams.multibody_five_bar import build_multibody_five_bar
+from diagrams.visualization import add_closed_loop_visualizer
 from models.config.scenario import Scenario
 from models.config.sections import ScenarioSetup
 
@@ -65,8 +66,8 @@ LOG_COLUMNS = (
 
 
 def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
-                           log_signals: bool = True, log_period: float | None = None
-                           ) -> ClosedLoop:
+                           log_signals: bool = True, log_period: float | None = None,
+                           meshcat=None) -> ClosedLoop:
     """Wire trajectory source → controller → plant → encoder → estimator → controller.
 
     ``setup``: a validated setup (:meth:`models.config.scenario.Scenario.validate`); a
@@ -78,6 +79,9 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
     Subsystem names: ``trajectory_source``, ``five_bar_plant``, ``joint_encoder``,
     ``state_estimator``, ``controller``, and ``log_multiplexer`` with ``signal_log``
     logging every entry of :data:`LOGGED_SIGNALS`.
+
+    With ``visualization.meshcat`` (or a ``meshcat`` given) the run is drawn live
+    (:func:`diagrams.visualization.add_closed_loop_visualizer`; the loop's ``meshcat``).
     """
     if isinstance(setup, Scenario):
         setup = setup.validate()
@@ -87,8 +91,9 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
     builder = DiagramBuilder()
     source = builder.AddNamedSystem("trajectory_source",
                                     FiveBarTrajectorySource(trajectory=trajectory))
+    visualize = meshcat is not None or scenario.visualization.meshcat
     plant = builder.AddNamedSystem(PLANT_NAME, plant if plant is not None
-                                   else _make_plant(setup, start))
+                                   else _make_plant(setup, start, scene_graph=visualize))
     q_start = robot.inverse_geometry(start)
     sensors = setup.sensors
     encoder = builder.AddNamedSystem("joint_encoder", JointEncoder(
@@ -107,9 +112,13 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
                           estimator=estimator, controller=controller)
     loggers = add_loggers(builder, LOGGED_SIGNALS if log_signals else {},
                           log_period or setup.log_period)
+    if visualize:
+        meshcat = add_closed_loop_visualizer(builder, setup=setup, plant=plant,
+                                             meshcat=meshcat).meshcat
     diagram = builder.Build()
     diagram.set_name(f"five_bar_closed_loop[{setup.name}]")
-    return ClosedLoop(diagram=diagram, setup=setup, plant_name=PLANT_NAME, loggers=loggers)
+    return ClosedLoop(diagram=diagram, setup=setup, plant_name=PLANT_NAME, loggers=loggers,
+                      meshcat=meshcat)
 
 
 def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, controller):
@@ -130,11 +139,12 @@ def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, control
     connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
 
 
-def _make_plant(setup: ScenarioSetup, start):
+def _make_plant(setup: ScenarioSetup, start, *, scene_graph: bool = False):
     simulation = setup.simulation
     if simulation.plant == "multibody":
         return build_multibody_five_bar(robot=setup.robot, initial_end_effector_position=start,
-                                        time_step=simulation.plant_time_step())
+                                        time_step=simulation.plant_time_step(),
+                                        scene_graph=scene_graph)
     return FiveBarPlant(robot=setup.robot, initial_end_effector_position=start,
                         type1_margin=simulation.plant_type1_margin())
 

@@ -23,7 +23,7 @@ from pathlib import Path
 from diagrams.closed_loop import ClosedLoop, ClosedLoopRun
 from diagrams.figures import write_figures
 from diagrams.five_bar_diagram import LOG_COLUMNS, build_five_bar_diagram, five_bar_metrics
-from diagrams.replay import write_run_replay
+from diagrams.replay import write_run_replay, write_slotted_run_replay
 from diagrams.slotted_figures import write_slotted_figures
 from diagrams.slotted_five_bar_diagram import (
     LOG_COLUMNS_SLOTTED,
@@ -73,7 +73,7 @@ MECHANISMS: dict[str, Mechanism] = {
                   default_scenario=slotted_scenario.LPJTS_SCENARIO,
                   build=build_slotted_five_bar_diagram, metrics=slotted_metrics,
                   log_columns=tuple(LOG_COLUMNS_SLOTTED),
-                  write_figures=write_slotted_figures),
+                  write_figures=write_slotted_figures, write_replay=write_slotted_run_replay),
     )
 }
 

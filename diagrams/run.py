@@ -1,6 +1,7 @@
 """Command line: simulate one scenario and write its results.
 
     python -m diagrams.run [--scenario FILE.yaml] [--out DIR] [--no-figures] [--no-replay]
+                           [--meshcat]
 
 Default scenario: the paper's (``models/scenarios/paper.yaml``); default output ``out/``.
 Writes ``metrics.json``, ``log.npz``, ``log.csv``, ``cartesian_path.png``,
@@ -12,7 +13,11 @@ The file's top-level ``mechanism`` (default ``five_bar``) selects the schema, bu
 metrics and figures through the registry (:mod:`diagrams.mechanisms`). The slotted
 five-bar (``mechanism: slotted_five_bar``, e.g. ``models/scenarios/lpjts_arch.yaml``) is
 the LPJTS case: crossings are the sign changes of ρ, the figures are ``arch_path.png`` and
-``time_series.png``, and there is no ``replay.html``.
+``time_series.png``, and ``replay.html`` also shows the guide.
+
+``--meshcat`` sets the scenario's ``visualization.meshcat``: the run is drawn live in
+Meshcat, whose URL is printed before it starts (from a terminal, the run then waits for
+Enter before exiting, which closes the viewer).
 """
 
 from __future__ import annotations
@@ -60,10 +65,12 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, default=Path("out"), help="output directory")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--no-replay", action="store_true", help="skip replay.html")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="draw the run live in Meshcat (visualization.meshcat: true)")
     args = parser.parse_args(argv)
     try:
         result, paths = run_scenario_file(args.scenario, args.out, figures=not args.no_figures,
-                                          replay=not args.no_replay)
+                                          replay=not args.no_replay, meshcat=args.meshcat)
     except ScenarioError as error:
         print(f"invalid scenario: {error}", file=sys.stderr)
         return 2
@@ -71,15 +78,23 @@ def main(argv=None) -> int:
           f"{result.scenario.controller.kind}:")
     print(summary_table(result.metrics))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
+    if result.closed_loop.meshcat is not None and sys.stdin.isatty():
+        input(f"Meshcat still at {result.closed_loop.meshcat.web_url()}: press Enter to exit")
     return 0 if result.success else 1
 
 
 def run_scenario_file(path: Path, out_dir: Path, *, figures: bool = True,
-                      replay: bool = True):
+                      replay: bool = True, meshcat: bool = False):
     """Load (one read, one parse), validate (once), simulate and write one scenario file;
-    returns (result, paths)."""
-    setup = load_scenario_file(path).validate()
-    result = simulate(setup)
+    returns (result, paths). ``meshcat`` sets ``visualization.meshcat``."""
+    scenario = load_scenario_file(path)
+    if meshcat:
+        scenario.visualization.meshcat = True
+    setup = scenario.validate()
+    closed_loop = mechanism_of(setup).build(setup)
+    if closed_loop.meshcat is not None:
+        print(f"Meshcat: {closed_loop.meshcat.web_url()}", flush=True)
+    result = simulate(setup, closed_loop=closed_loop)
     if replay and mechanism_of(setup).write_replay is None:
         print(f"replay.html skipped: the {setup.mechanism} mechanism has no Meshcat scene")
     paths = write_outputs(result, out_dir, figures=figures, replay=replay)

@@ -23,6 +23,7 @@ from diagrams.closed_loop import (
     max_or_nan,
 )
 from diagrams.five_bar_diagram import LOG_COLUMNS, connect_five_bar_loop
+from diagrams.visualization import add_closed_loop_visualizer
 from models.config.sections import ScenarioSetup
 from models.config.slotted_scenario import SlottedScenario
 from models.control.lpjts import planned_lpjts_torque
@@ -76,7 +77,8 @@ LOG_COLUMNS_SLOTTED = (
 
 def build_slotted_five_bar_diagram(setup: ScenarioSetup | SlottedScenario, *,
                                    log_signals: bool = True,
-                                   log_period: float | None = None) -> ClosedLoop:
+                                   log_period: float | None = None,
+                                   meshcat=None) -> ClosedLoop:
     """Wire trajectory source → controller → plant → encoders → estimators → controller.
 
     ``setup``: a validated setup (:meth:`SlottedScenario.validate`; a scenario is
@@ -90,6 +92,10 @@ def build_slotted_five_bar_diagram(setup: ScenarioSetup | SlottedScenario, *,
     ``sensors.theta_source = reference``, ``state_estimator`` (the five-bar's FGM
     estimator), ``slot_state_estimator``, ``controller``, and the loggers of
     :func:`diagrams.closed_loop.add_loggers` for :data:`LOGGED_SIGNALS`.
+
+    With ``visualization.meshcat`` (or a ``meshcat`` given) the run is drawn live, the
+    guide turning with the plant's ``θ``
+    (:func:`diagrams.visualization.add_closed_loop_visualizer`; the loop's ``meshcat``).
     """
     if isinstance(setup, SlottedScenario):
         setup = setup.validate()
@@ -138,9 +144,13 @@ def build_slotted_five_bar_diagram(setup: ScenarioSetup | SlottedScenario, *,
 
     loggers = add_loggers(builder, LOGGED_SIGNALS if log_signals else {},
                           log_period or setup.log_period)
+    if meshcat is not None or setup.scenario.visualization.meshcat:
+        meshcat = add_closed_loop_visualizer(builder, setup=setup, plant=plant,
+                                             meshcat=meshcat).meshcat
     diagram = builder.Build()
     diagram.set_name(f"slotted_five_bar_closed_loop[{setup.name}]")
-    return ClosedLoop(diagram=diagram, setup=setup, plant_name=PLANT_NAME, loggers=loggers)
+    return ClosedLoop(diagram=diagram, setup=setup, plant_name=PLANT_NAME, loggers=loggers,
+                      meshcat=meshcat)
 
 
 def planned_inverse_dynamics(trajectory: ArchTrajectory, times, *, kind: str = "classical",

@@ -74,11 +74,12 @@ VISUAL_PLANT_NAME = "visual_plant"
 @dataclass
 class FiveBarVisualizer:
     """What :func:`add_five_bar_visualizer` added: the ``MeshcatVisualizer``, its
-    ``Meshcat``, and (analytic plants only) the visual-only plant, the positions block and
-    the ``SceneGraph``."""
+    ``Meshcat``, the view's framing (:func:`scene_view`), and (analytic plants only) the
+    visual-only plant, the positions block and the ``SceneGraph``."""
 
     meshcat: Meshcat
     visualizer: MeshcatVisualizer
+    view: tuple = ()
     positions: FiveBarVisualPositions | None = None
     plant: MultibodyPlant | None = None
     scene_graph: SceneGraph | None = None
@@ -141,11 +142,28 @@ def robot_points(robot, end_effector_points) -> np.ndarray:
     return np.vstack(points)
 
 
+def scene_view(robot, *, paths: dict | None = None, view_points=None,
+               aspect_ratio: float = 4.0 / 3.0):
+    """The framing of the top view: centre and half-extents (x, y) [m] of a view that
+    contains the base joints, the Type 2 locus and ``view_points`` (N×2 [m]; default the
+    paths' points and the elbows there, :func:`robot_points`), with :data:`VIEW_MARGIN`."""
+    five_bar = five_bar_of(robot)
+    if view_points is None:
+        drawn = [np.asarray(points, dtype=float) for points, _ in (paths or {}).values()]
+        drawn = [p[:: max(1, len(p) // 50)] for p in drawn if len(p)]
+        view_points = robot_points(robot, np.vstack(drawn)) if drawn else None
+    framed = [np.asarray(five_bar.base_joints, dtype=float)]
+    framed += [c for c in five_bar.type2_locus() if len(c)]
+    if view_points is not None:
+        framed.append(np.asarray(view_points, dtype=float).reshape(-1, 2))
+    return view_bounds(np.vstack(framed), aspect_ratio)
+
+
 def draw_five_bar_scene(meshcat: Meshcat, *, robot, paths: dict | None = None,
-                        view_points=None, aspect_ratio: float = 4.0 / 3.0) -> None:
+                        view_points=None, aspect_ratio: float = 4.0 / 3.0):
     """The static part of the scene under :data:`ROOT` (cleared first): workspace boundary,
     Type 2 locus, ``paths`` (``{name: (N×2 points [m], Rgba)}``), and the orthographic top
-    view framed on ``view_points`` (N×2 [m], with the locus; default the base joints)."""
+    view framed by :func:`scene_view`, which is returned."""
     five_bar = five_bar_of(robot)
     meshcat.Delete(ROOT)
     locus = five_bar.type2_locus()
@@ -158,10 +176,8 @@ def draw_five_bar_scene(meshcat: Meshcat, *, robot, paths: dict | None = None,
     for name, (points, color) in (paths or {}).items():
         if len(points) >= 2:
             meshcat.SetLine(f"{ROOT}/{name}", _plane_line(points, CURVE_LAYER), 2.0, color)
-    framed = [np.asarray(five_bar.base_joints, dtype=float)] + [c for c in locus if len(c)]
-    if view_points is not None:
-        framed.append(np.asarray(view_points, dtype=float).reshape(-1, 2))
-    center, half_x, half_y = view_bounds(np.vstack(framed), aspect_ratio)
+    center, half_x, half_y = scene_view(robot, paths=paths, view_points=view_points,
+                                        aspect_ratio=aspect_ratio)
     # Meshcat's orbit controls turn the camera towards the world origin and keep its up
     # vector along world z, so the camera cannot be moved above the plane: the scene is
     # moved instead. The robot's plane x-y is mapped onto the world's x-z plane (the
@@ -171,6 +187,7 @@ def draw_five_bar_scene(meshcat: Meshcat, *, robot, paths: dict | None = None,
     meshcat.SetTransform(ROOT, RigidTransform(RotationMatrix.MakeXRotation(0.5 * math.pi),
                                               [-center[0], 0.0, -center[1]]))
     meshcat.Set2dRenderMode(xmin=-half_x, xmax=half_x, ymin=-half_y, ymax=half_y)
+    return center, half_x, half_y
 
 
 def add_five_bar_visualizer(builder: DiagramBuilder, *, robot, meshcat: Meshcat,
@@ -201,13 +218,9 @@ def add_five_bar_visualizer(builder: DiagramBuilder, *, robot, meshcat: Meshcat,
     if slotted and end_effector_state_port is not None and passive_joint_state_port is None:
         raise ValueError("a slotted five-bar needs passive_joint_state_port (θ turns the "
                          "guide)")
-    if view_points is None:
-        drawn = [np.asarray(points, dtype=float) for points, _ in (paths or {}).values()]
-        drawn = [p[:: max(1, len(p) // 50)] for p in drawn if len(p)]
-        view_points = robot_points(robot, np.vstack(drawn)) if drawn else None
-    draw_five_bar_scene(meshcat, robot=robot, paths=paths, view_points=view_points,
-                        aspect_ratio=aspect_ratio)
-    result = FiveBarVisualizer(meshcat=meshcat, visualizer=None)
+    view = draw_five_bar_scene(meshcat, robot=robot, paths=paths, view_points=view_points,
+                               aspect_ratio=aspect_ratio)
+    result = FiveBarVisualizer(meshcat=meshcat, visualizer=None, view=view)
     if end_effector_state_port is not None:
         scene_graph = builder.AddNamedSystem(f"{VISUAL_PLANT_NAME}_scene_graph", SceneGraph())
         plant = add_visual_five_bar_plant(scene_graph, robot, slot_length=slot_length)
@@ -247,12 +260,7 @@ def add_closed_loop_visualizer(builder: DiagramBuilder, *, setup, plant,
     the planned path; the multibody plant draws itself (it must have been built with
     ``scene_graph=True``)."""
     meshcat = meshcat if meshcat is not None else Meshcat()
-    trajectory = setup.trajectory
-    duration = trajectory.duration if math.isfinite(trajectory.duration) \
-        else setup.simulation.duration
-    times = np.linspace(0.0, max(duration, 0.0), 400)
-    planned = np.array([_planned_point(trajectory, t) for t in times])
-    paths = {"planned_path": (planned, DESIRED_COLOR)}
+    paths = closed_loop_paths(setup)
     if _has_output(plant, "query_object"):
         return add_five_bar_visualizer(builder, robot=setup.robot, meshcat=meshcat,
                                        query_object_port=plant.GetOutputPort("query_object"),
@@ -263,6 +271,17 @@ def add_closed_loop_visualizer(builder: DiagramBuilder, *, setup, plant,
                                    end_effector_state_port=plant.GetOutputPort(
                                        "end_effector_state"),
                                    passive_joint_state_port=passive, paths=paths)
+
+
+def closed_loop_paths(setup) -> dict:
+    """The paths the live view of a closed loop draws: ``planned_path`` (green), the
+    trajectory's end-effector points over its duration."""
+    trajectory = setup.trajectory
+    duration = trajectory.duration if math.isfinite(trajectory.duration) \
+        else setup.simulation.duration
+    times = np.linspace(0.0, max(duration, 0.0), 400)
+    planned = np.array([_planned_point(trajectory, t) for t in times])
+    return {"planned_path": (planned, DESIRED_COLOR)}
 
 
 def _planned_point(trajectory, t: float) -> np.ndarray:

@@ -88,7 +88,7 @@ LINK_RADIUS = 0.004  # [m]
 JOINT_RADIUS = 0.006  # [m]
 HOUSING_RADIUS = 0.009  # [m]
 END_EFFECTOR_RADIUS = 0.008  # [m]
-SLOT_LAYER = 0.024  # [m] z of the slot guide, over the distal links
+SLOT_LAYER = 0.006  # [m] z of the slot guide: between the proximal and the distal links
 SLOT_WIDTH = 0.01  # [m]
 SLOT_LENGTH = 0.1  # [m] default length of the drawn guide, centred on the pivot
 

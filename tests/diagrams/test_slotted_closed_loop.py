@@ -231,7 +231,7 @@ def test_cli_runs_the_lpjts_scenario_and_writes_its_outputs(name, status, tmp_pa
     out = tmp_path / "out"
     assert main(["--scenario", str(SHIPPED[name]), "--out", str(out)]) == status
     printed = capsys.readouterr().out
-    assert f"scenario {name!r}" in printed and "replay.html skipped" in printed
+    assert f"scenario {name!r}" in printed and "replay.html skipped" not in printed
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["mechanism"] == "slotted_five_bar" and metrics["scenario"] == name
     assert metrics["crossings"] == (1 if status == 0 else 0)
@@ -247,4 +247,5 @@ def test_cli_runs_the_lpjts_scenario_and_writes_its_outputs(name, status, tmp_pa
                                log["passive_joint_state"][:, 1], rtol=1e-9, atol=1e-12)
     for figure in ("arch_path.png", "time_series.png"):
         assert (out / figure).stat().st_size > 10_000
-    assert not (out / "replay.html").exists()
+    # The replay is the live scene recorded, with the guide (tests/diagrams/test_visualization.py).
+    assert (out / "replay.html").stat().st_size > 100_000
