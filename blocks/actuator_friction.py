@@ -29,6 +29,11 @@ class FiveBarActuatorFriction(LeafSystem):
     of their inputs; in a loop with a discrete plant (whose state output does not depend
     on its actuation) this is no algebraic loop. Not designed for exact (non-smoothed)
     Coulomb friction or stiction.
+
+    Float only: a plain ``LeafSystem``, so Drake refuses ``ToAutoDiffXd()`` and
+    ``ToSymbolic()`` ("does not support scalar conversion"), and so does the whole
+    MultibodyPlant adapter around it: the multibody loop cannot be linearized (use the
+    analytic :class:`blocks.five_bar_plant.FiveBarPlant`, which converts to AutoDiffXd).
     """
 
     def __init__(self, *, robot: FiveBar):

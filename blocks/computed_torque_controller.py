@@ -7,6 +7,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from blocks.sampled_law import declare_sampled_law, law_outputs
+from blocks.scalar_types import SCALAR_TYPES
 from models.control.computed_torque import ControlLaw
 
 _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration", 2),
@@ -14,7 +15,7 @@ _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration"
 _DIAGNOSTICS = (("sigma", 1), ("sigma_s", 1), ("inverse_condition", 1))
 
 
-@TemplateSystem.define("SingularityRobustComputedTorqueController_")
+@TemplateSystem.define("SingularityRobustComputedTorqueController_", T_list=SCALAR_TYPES)
 def SingularityRobustComputedTorqueController_(T):
     class Impl(LeafSystem_[T]):
         """Joint-space computed-torque control that stays finite through Type 2

@@ -6,11 +6,12 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from blocks.scalar_types import SCALAR_TYPES
 from models.mechanisms.five_bar import FiveBar
 from models.scalar import value_of
 
 
-@TemplateSystem.define("FiveBarPlant_")
+@TemplateSystem.define("FiveBarPlant_", T_list=SCALAR_TYPES)
 def FiveBarPlant_(T):
     class Impl(LeafSystem_[T]):
         """The planar five-bar robot (Six et al. 2017, eq. 56), simulated in end-effector

@@ -6,10 +6,11 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from blocks.scalar_types import SCALAR_TYPES
 from models.estimation.forward_geometry import quantize_angles
 
 
-@TemplateSystem.define("JointEncoder_")
+@TemplateSystem.define("JointEncoder_", T_list=SCALAR_TYPES)
 def JointEncoder_(T):
     class Impl(LeafSystem_[T]):
         """Joint encoders sampled with the controller.

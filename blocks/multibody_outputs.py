@@ -35,6 +35,11 @@ class FiveBarMultibodyOutputs(LeafSystem):
     (:meth:`FiveBar.assembly_mode`, ``A`` row i = ``(x − E_i)ᵀ``; 0 exactly on the locus).
     Not designed for a plant other than the one built by
     :func:`diagrams.multibody_five_bar.build_multibody_five_bar`.
+
+    Float only: a plain ``LeafSystem`` (its inputs are lists of float ``RigidTransform`` and
+    ``SpatialVelocity``), so Drake refuses ``ToAutoDiffXd()`` and ``ToSymbolic()`` ("does not
+    support scalar conversion"), and with it the conversion of the MultibodyPlant adapter:
+    linearize the analytic plant instead.
     """
 
     def __init__(self, *, robot: FiveBar, num_plant_states: int, position_indices,

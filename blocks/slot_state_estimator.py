@@ -7,6 +7,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from blocks.scalar_types import SCALAR_TYPES
 from models.control.generic import check_threshold
 from models.mechanisms.slotted_five_bar import SlottedFiveBar
 
@@ -14,7 +15,7 @@ from models.mechanisms.slotted_five_bar import SlottedFiveBar
 THETA_SOURCES = ("slot_encoder", "reference")
 
 
-@TemplateSystem.define("SlotStateEstimator_")
+@TemplateSystem.define("SlotStateEstimator_", T_list=SCALAR_TYPES)
 def SlotStateEstimator_(T):
     class Impl(LeafSystem_[T]):
         """Estimates the passive-joint state ``[θ, ρ, θ̇, ρ̇]`` of the slotted five-bar

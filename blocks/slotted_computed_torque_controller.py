@@ -8,6 +8,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from blocks.sampled_law import ControllerDivergenceError, declare_sampled_law, law_outputs
+from blocks.scalar_types import SCALAR_TYPES
 from models.control.lpjts import SlottedControlLaw
 from models.mechanisms.slotted_five_bar import SlottedState
 from models.scalar import value_of
@@ -17,7 +18,7 @@ _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration"
 _DIAGNOSTICS = (("sigma_p", 1), ("sigma_s", 1), ("inverse_condition", 1))
 
 
-@TemplateSystem.define("SlottedComputedTorqueController_")
+@TemplateSystem.define("SlottedComputedTorqueController_", T_list=SCALAR_TYPES)
 def SlottedComputedTorqueController_(T):
     class Impl(LeafSystem_[T]):
         """Joint-space computed-torque control of the slotted five-bar that stays finite

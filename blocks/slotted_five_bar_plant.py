@@ -7,11 +7,12 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from blocks.scalar_types import SCALAR_TYPES
 from models.mechanisms.slotted_five_bar import SlottedFiveBar
 from models.scalar import value_of
 
 
-@TemplateSystem.define("SlottedFiveBarPlant_")
+@TemplateSystem.define("SlottedFiveBarPlant_", T_list=SCALAR_TYPES)
 def SlottedFiveBarPlant_(T):
     class Impl(LeafSystem_[T]):
         """The paper's five-bar with a passive slotted guide pivoted at ``A3`` (Six et al.

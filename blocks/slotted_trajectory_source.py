@@ -7,6 +7,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from blocks.scalar_types import SCALAR_TYPES
 from models.planning.lpjts_trajectory import ArchTrajectory
 from models.scalar import value_of
 
@@ -16,7 +17,7 @@ _OUTPUTS = (("desired_state", 4), ("desired_acceleration", 2),
             ("planned_assembly_mode", 1))
 
 
-@TemplateSystem.define("SlottedFiveBarTrajectorySource_")
+@TemplateSystem.define("SlottedFiveBarTrajectorySource_", T_list=SCALAR_TYPES)
 def SlottedFiveBarTrajectorySource_(T):
     class Impl(LeafSystem_[T]):
         """Reference signals of a planned arch

@@ -7,6 +7,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector_, LeafSystem_, ValueProducer
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from blocks.scalar_types import SCALAR_TYPES
 from models.control.generic import check_threshold
 from models.estimation.forward_geometry import (
     KERNEL_VELOCITY_SOURCES,
@@ -17,7 +18,7 @@ from models.mechanisms.five_bar import FiveBar
 from models.scalar import value_of
 
 
-@TemplateSystem.define("FiveBarStateEstimator_")
+@TemplateSystem.define("FiveBarStateEstimator_", T_list=SCALAR_TYPES)
 def FiveBarStateEstimator_(T):
     class Impl(LeafSystem_[T]):
         """Estimates the end-effector state and the assembly mode from the joint encoders

@@ -6,11 +6,12 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from blocks.scalar_types import SCALAR_TYPES
 from models.planning.trajectory import CrossingTrajectory, HoldPosition
 from models.scalar import value_of
 
 
-@TemplateSystem.define("FiveBarTrajectorySource_")
+@TemplateSystem.define("FiveBarTrajectorySource_", T_list=SCALAR_TYPES)
 def FiveBarTrajectorySource_(T):
     class Impl(LeafSystem_[T]):
         """Reference signals of a planned five-bar trajectory, as functions of time.

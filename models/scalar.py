@@ -5,6 +5,10 @@ Every function here accepts Python/NumPy floats and ``pydrake.autodiffutils.Auto
 Drake's ``Linearize``. Floats take the ``math`` route (about 50 ns a call, twenty
 times faster than ``np.sqrt`` on a scalar); AutoDiffXd takes its own methods.
 ``np.linalg`` is never used: its routines refuse object arrays of AutoDiffXd.
+
+Not symbolic: :func:`value_of` (and every branch on a value) needs a number, which a
+``pydrake.symbolic.Expression`` does not have; the blocks are therefore defined for float
+and AutoDiffXd only (:mod:`blocks.scalar_types`) and Drake refuses their ``ToSymbolic()``.
 """
 
 from __future__ import annotations

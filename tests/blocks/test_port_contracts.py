@@ -151,3 +151,36 @@ def test_scalar_conversion_to_autodiff(name):
     system = BLOCKS[name]()
     converted = system.ToAutoDiffXd()
     assert _declared(converted) == _declared(system)
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_symbolic_conversion_is_refused_by_drake(name):
+    """float and AutoDiffXd only (blocks/scalar_types.py): Drake's own message, at
+    conversion time, rather than a failure inside the first evaluation."""
+    system = BLOCKS[name]()
+    with pytest.raises(RuntimeError, match=r"does not support scalar conversion to type "
+                                           r".*symbolic\.Expression"):
+        system.ToSymbolic()
+    converted = system.ToAutoDiffXd()
+    with pytest.raises(RuntimeError, match="does not support scalar conversion"):
+        converted.ToSymbolic()
+
+
+@pytest.mark.parametrize("name", sorted(FLOAT_ONLY_BLOCKS))
+@pytest.mark.parametrize("conversion, scalar", [("ToAutoDiffXd", "AutoDiffXd"),
+                                                ("ToSymbolic", "Expression")])
+def test_float_only_blocks_refuse_conversion_with_a_clear_message(name, conversion, scalar):
+    system = FLOAT_ONLY_BLOCKS[name]()
+    with pytest.raises(RuntimeError, match=f"does not support scalar conversion to type "
+                                           f".*{scalar}"):
+        getattr(system, conversion)()
+    assert "Float only" in type(system).__doc__
+
+
+def test_the_multibody_plant_adapter_refuses_autodiff_conversion():
+    """The limitation documented in README and in the adapter's blocks: the multibody loop
+    cannot be linearized."""
+    from diagrams.multibody_five_bar import build_multibody_five_bar
+
+    with pytest.raises(RuntimeError, match="does not support scalar conversion"):
+        build_multibody_five_bar(robot=ROBOT).ToAutoDiffXd()
