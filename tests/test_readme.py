@@ -18,7 +18,13 @@ def test_readme_has_exactly_the_two_setup_commands():
 
 
 @pytest.mark.slow
-def test_readme_composition_snippet_crosses_the_singularity(capsys):
+def test_readme_composition_snippet_crosses_the_singularity_and_draws_it(capsys, monkeypatch):
+    import pydrake.geometry
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    # The snippet's Meshcat() listens on all interfaces; the test's on localhost only.
+    monkeypatch.setattr(pydrake.geometry, "Meshcat",
+                        lambda: Meshcat(MeshcatParams(host="localhost", port=0)))
     blocks = _python_blocks()
     assert len(blocks) == 1
     namespace = {}
@@ -28,6 +34,10 @@ def test_readme_composition_snippet_crosses_the_singularity(capsys):
     assert modes[0] == 1 and modes[-1] == 1 and (modes == -1).any()
     assert abs(namespace["torques"]).max() < 3.0
     assert "assembly mode +1 → +1" in capsys.readouterr().out
+    # The live view has the robot's links and the Type 2 locus.
+    meshcat = namespace["meshcat"]
+    for path in ("base", "proximal_1", "distal_2", "end_effector", "type2_locus/0"):
+        assert meshcat.HasPath(f"/five_bar/{path}"), path
 
 
 def test_readme_scenario_example_is_a_valid_scenario():
