@@ -13,6 +13,7 @@ from blocks.sampled_law import (
     declare_law_outputs,
     law_outputs,
 )
+from blocks.scalar_types import SCALAR_TYPES
 from models.control.tvlqr import TvlqrSchedule, tvlqr_torque
 from models.mechanisms.five_bar import FiveBar
 from models.scalar import value_of
@@ -22,7 +23,7 @@ _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration"
            ("estimated_end_effector_state", 4))
 
 
-@TemplateSystem.define("TvlqrController_")
+@TemplateSystem.define("TvlqrController_", T_list=SCALAR_TYPES)
 def TvlqrController_(T):
     class Impl(LeafSystem_[T]):
         """Finite-horizon LQR state feedback around the planned motion, in end-effector

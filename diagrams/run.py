@@ -2,6 +2,7 @@
 
     python -m diagrams.run [--scenario FILE.yaml | --scenario-text YAML] [--set KEY=VALUE ...]
                            [--out DIR] [--overwrite] [--no-figures] [--no-replay] [--quiet]
+                           [--meshcat]
 
 Default scenario: the paper's (``models/scenarios/paper.yaml``); default output ``out/``.
 ``--set controller.epsilon=0.05`` overrides one key (repeatable; the value is YAML and is
@@ -27,7 +28,11 @@ The file's top-level ``mechanism`` (default ``five_bar``) selects the schema, bu
 metrics and figures through the registry (:mod:`diagrams.mechanisms`). The slotted
 five-bar (``mechanism: slotted_five_bar``, e.g. ``models/scenarios/lpjts_arch.yaml``) is
 the LPJTS case: crossings are the sign changes of ρ, the figures are ``arch_path.png`` and
-``time_series.png``, and there is no ``replay.html``.
+``time_series.png``, and ``replay.html`` also shows the guide.
+
+``--meshcat`` sets the scenario's ``visualization.meshcat``: the run is drawn live in
+Meshcat, whose URL is printed before it starts (from a terminal, the run then waits for
+Enter before exiting, which closes the viewer).
 """
 
 from __future__ import annotations
@@ -102,6 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--no-replay", action="store_true", help="skip replay.html")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.add_argument("--meshcat", action="store_true",
+                        help="draw the run live in Meshcat (visualization.meshcat: true)")
     return parser
 
 
@@ -112,8 +119,9 @@ def main(argv=None) -> int:
     try:
         scenario_path = (args.scenario if args.scenario is not None or args.scenario_text
                          is not None else PAPER_SCENARIO)
+        overrides = [*args.set, *(["visualization.meshcat=true"] if args.meshcat else [])]
         scenario = load_scenario_file(scenario_path if args.scenario_text is None else None,
-                                      text=args.scenario_text, overrides=args.set)
+                                      text=args.scenario_text, overrides=overrides)
         setup = scenario.validate()
         staging = prepare_output_directory(args.out, overwrite=args.overwrite)
     except ConfigError as error:
@@ -121,8 +129,11 @@ def main(argv=None) -> int:
         print(f"invalid input: {error}", file=sys.stderr)
         return 2
     try:
+        closed_loop = mechanism_of(setup).build(setup)
+        if closed_loop.meshcat is not None:
+            print(f"Meshcat: {closed_loop.meshcat.web_url()}", flush=True)
         with _stop_on_signals() as stop:
-            result = simulate(setup, stop_requested=stop.reason,
+            result = simulate(setup, closed_loop=closed_loop, stop_requested=stop.reason,
                               progress=None if args.quiet else _Progress(setup).report)
         if not args.no_replay and mechanism_of(setup).write_replay is None:
             print(f"replay.html skipped: the {setup.mechanism} mechanism has no Meshcat "
@@ -145,6 +156,8 @@ def main(argv=None) -> int:
           f" controller {result.scenario.controller.kind}:")
     print(summary_table(result.metrics))
     print("wrote " + ", ".join(str(location / Path(p).name) for p in paths.values()))
+    if closed_loop.meshcat is not None and sys.stdin.isatty():
+        input(f"Meshcat still at {closed_loop.meshcat.web_url()}: press Enter to exit")
     if stop.signal is not None:
         return SIGNAL_EXIT[stop.signal]
     return 0 if result.success else 1

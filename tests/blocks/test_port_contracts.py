@@ -91,9 +91,24 @@ def _multibody_outputs():
     return adapter.GetSubsystemByName("multibody_outputs")
 
 
+def _visual_positions():
+    from pydrake.geometry import SceneGraph
+
+    from blocks.visual_positions import FiveBarVisualPositions
+    from diagrams.visualization import add_visual_five_bar_plant
+    from models.mechanisms.five_bar_sdf import ACTUATED_JOINTS, PASSIVE_JOINTS
+
+    plant = add_visual_five_bar_plant(SceneGraph(), ROBOT)
+    return FiveBarVisualPositions(
+        robot=ROBOT, num_positions=plant.num_positions(),
+        position_indices={name: plant.GetJointByName(name).position_start()
+                          for name in (*ACTUATED_JOINTS, *PASSIVE_JOINTS)})
+
+
 FLOAT_ONLY_BLOCKS = {
     "actuator_friction": lambda: FiveBarActuatorFriction(robot=ROBOT),
     "multibody_outputs": _multibody_outputs,
+    "visual_positions": _visual_positions,
 }
 
 # (block, input, output, direct feedthrough?) as the docstrings state.
@@ -146,3 +161,36 @@ def test_scalar_conversion_to_autodiff(name):
     system = BLOCKS[name]()
     converted = system.ToAutoDiffXd()
     assert _declared(converted) == _declared(system)
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_symbolic_conversion_is_refused_by_drake(name):
+    """float and AutoDiffXd only (blocks/scalar_types.py): Drake's own message, at
+    conversion time, rather than a failure inside the first evaluation."""
+    system = BLOCKS[name]()
+    with pytest.raises(RuntimeError, match=r"does not support scalar conversion to type "
+                                           r".*symbolic\.Expression"):
+        system.ToSymbolic()
+    converted = system.ToAutoDiffXd()
+    with pytest.raises(RuntimeError, match="does not support scalar conversion"):
+        converted.ToSymbolic()
+
+
+@pytest.mark.parametrize("name", sorted(FLOAT_ONLY_BLOCKS))
+@pytest.mark.parametrize("conversion, scalar", [("ToAutoDiffXd", "AutoDiffXd"),
+                                                ("ToSymbolic", "Expression")])
+def test_float_only_blocks_refuse_conversion_with_a_clear_message(name, conversion, scalar):
+    system = FLOAT_ONLY_BLOCKS[name]()
+    with pytest.raises(RuntimeError, match=f"does not support scalar conversion to type "
+                                           f".*{scalar}"):
+        getattr(system, conversion)()
+    assert "Float only" in type(system).__doc__
+
+
+def test_the_multibody_plant_adapter_refuses_autodiff_conversion():
+    """The limitation documented in README and in the adapter's blocks: the multibody loop
+    cannot be linearized."""
+    from diagrams.multibody_five_bar import build_multibody_five_bar
+
+    with pytest.raises(RuntimeError, match="does not support scalar conversion"):
+        build_multibody_five_bar(robot=ROBOT).ToAutoDiffXd()
