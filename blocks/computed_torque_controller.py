@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from blocks.sampled_law import declare_sampled_law, law_outputs
+from blocks.sampled_law import declare_sampled_law, law_outputs, require_finite_inputs
 from blocks.scalar_types import SCALAR_TYPES
 from models.control.computed_torque import ControlLaw
 
@@ -79,6 +79,10 @@ def SingularityRobustComputedTorqueController_(T):
             """``[τ (2), τ demanded (2), σ, σ_s, 1/κ]`` from the inputs."""
             state, desired, q_ddot_d, end_effector = (
                 port.Eval(context).tolist() for port in self.law_input_ports)
+            if T is float:  # AutoDiffXd values are checked by the torque's own check
+                require_finite_inputs(self, context, estimated_state=state,
+                                      desired_state=desired, desired_acceleration=q_ddot_d,
+                                      estimated_end_effector_state=end_effector)
             result = self.law.torque(x=end_effector[:2], x_dot=end_effector[2:], q=state[:2],
                                      q_dot=state[2:], q_d=desired[:2], q_dot_d=desired[2:],
                                      q_ddot_d=q_ddot_d)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -45,9 +47,14 @@ def JointEncoder_(T):
                        delay_samples: int = 0, initial_joint_state=None,
                        num_joints: int = 2, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            if counts_per_revolution < 0 or delay_samples < 0:
-                raise ValueError(f"counts_per_revolution = {counts_per_revolution} and "
-                                 f"delay_samples = {delay_samples} must be ≥ 0")
+            for name, value in (("counts_per_revolution", counts_per_revolution),
+                                ("delay_samples", delay_samples), ("num_joints", num_joints)):
+                if isinstance(value, bool) or not isinstance(value, int | np.integer) \
+                        or value < 0:
+                    raise ValueError(f"JointEncoder: {name} = {value!r} must be an integer "
+                                     "≥ 0")
+            if not (math.isfinite(float(period)) and float(period) >= 0.0):
+                raise ValueError(f"JointEncoder: period = {period!r} must be ≥ 0 s")
             self.period = float(period)
             self.counts_per_revolution = int(counts_per_revolution)
             self.delay_samples = int(delay_samples)

@@ -18,6 +18,8 @@ import numpy as np
 
 from models.scalar import value_of
 
+_isfinite = math.isfinite
+
 TORQUE_OUTPUTS = (("actuation", 2), ("demanded_actuation", 2))
 
 
@@ -47,6 +49,17 @@ def saturate(demand, torque_limit: float | None) -> np.ndarray:
     limit = torque_limit
     return np.array([min(max(value_of(v), -limit), limit) + 0.0 * v
                      if abs(value_of(v)) > limit else v for v in demand])
+
+
+def require_finite_inputs(system, context, **named_values):
+    """Raise :class:`ControllerDivergenceError` naming the block, the time and the input
+    port whose values are not all finite (a NaN estimate must not reach the law)."""
+    for port, values in named_values.items():
+        if not all(map(_isfinite, values)):
+            name = system.get_name() or type(system).__name__
+            raise ControllerDivergenceError(
+                f"{name}: input {port} = {values} is not finite at t = "
+                f"{value_of(context.get_time()):.4f} s")
 
 
 def require_finite_torque(system, context, demand, inputs):

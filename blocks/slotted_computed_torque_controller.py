@@ -106,8 +106,8 @@ def SlottedComputedTorqueController_(T):
                                          q_ddot_d=q_ddot_d)
             except ZeroDivisionError as error:
                 raise ControllerDivergenceError(
-                    f"{self.get_name()}: {error} at t = {value_of(context.get_time()):.4f} s "
-                    f"({details()})") from None
+                    f"{self.get_name() or type(self).__name__}: {error} at t = "
+                    f"{value_of(context.get_time()):.4f} s ({details()})") from None
             return law_outputs(self, context, result.torque,
                                (result.sigma_p, result.sigma_s, result.inverse_condition),
                                details)

@@ -42,6 +42,12 @@ def FiveBarTrajectorySource_(T):
 
         def _construct(self, *, trajectory: CrossingTrajectory | HoldPosition, converter=None):
             LeafSystem_[T].__init__(self, converter)
+            if not all(callable(getattr(trajectory, name, None))
+                       for name in ("references", "assembly_mode")):
+                raise ValueError("FiveBarTrajectorySource: trajectory must be a planned "
+                                 "CrossingTrajectory or HoldPosition (with references(t) "
+                                 f"and assembly_mode(t)), got "
+                                 f"{type(trajectory).__name__}")
             self.trajectory = trajectory
             self._last_time, self._last_values = None, None
             time_only = {self.time_ticket()}

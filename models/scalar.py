@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 _FLOAT_TYPES = (float, int)
+_isfinite = math.isfinite
 _ndarray = np.ndarray
 
 # Every function tests ``type(v) is float`` first: Python floats are what the per-tick
@@ -48,6 +49,22 @@ def unpack2(vector):
         values = vector.tolist()
         return values[0], values[1]
     return vector[0], vector[1]
+
+
+def checked2(vector, name: str):
+    """:func:`unpack2` for a public entry point: ``vector`` must have exactly two entries,
+    each finite (AutoDiffXd entries by their value); raises ``ValueError`` naming ``name``
+    and the values otherwise, so that no NaN reaches the result."""
+    try:
+        count = len(vector)
+    except TypeError:
+        raise ValueError(f"{name} must have 2 entries, got {vector!r}") from None
+    if count != 2:
+        raise ValueError(f"{name} must have 2 entries, got {count}: {list(vector)}")
+    first, second = unpack2(vector)
+    if not (_isfinite(value_of(first)) and _isfinite(value_of(second))):
+        raise ValueError(f"{name} = [{value_of(first)}, {value_of(second)}] must be finite")
+    return first, second
 
 
 def sqrt(value):

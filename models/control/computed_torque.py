@@ -215,6 +215,9 @@ class ControlLaw:
     friction_smoothing_velocity: float | None = None
 
     def __post_init__(self):
+        if not isinstance(self.model, FiveBar):
+            raise ValueError(f"ControlLaw model must be a FiveBar (the controller's model of "
+                             f"the robot), got {type(self.model).__name__}")
         if self.kind not in CONTROLLER_KINDS:
             raise ValueError(f"controller kind {self.kind!r} is not one of {CONTROLLER_KINDS}")
         check_threshold("epsilon", self.epsilon)

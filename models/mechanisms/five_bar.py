@@ -81,6 +81,7 @@ import numpy as np
 from models.scalar import (
     acos,
     atan2,
+    checked2,
     cos,
     sin,
     sqrt,
@@ -412,6 +413,7 @@ class FiveBar:
         ``working_mode`` (w1, w2) defaults to the robot's; any of the four may be asked
         for. Raises ``ValueError`` naming the point when an arm cannot reach it.
         """
+        checked2(x, "end-effector point x [m]")
         return np.array(self._joint_angles(x, working_mode))
 
     def _joint_angles(self, x, working_mode=None) -> list:
@@ -474,6 +476,7 @@ class FiveBar:
         """End-effector point for joint angles ``q`` in assembly mode ±1 (= sign det A)."""
         if assembly_mode not in (1, -1):
             raise ValueError(f"assembly_mode must be +1 or -1, got {assembly_mode!r}")
+        checked2(q, "joint angles q [rad]")
         x_plus, x_minus, _ = self.forward_geometry_branches(q)
         return x_plus if assembly_mode == 1 else x_minus
 
@@ -729,6 +732,7 @@ class FiveBar:
         """Friction (eq. 58) [N·m]: ``f_c ⊙ sign(q̇) + f_off``. ``smoothing_velocity``
         ``v > 0`` replaces ``sign`` by ``tanh(q̇/v)``; ``0`` keeps the exact sign; ``None``
         uses :attr:`friction_smoothing_velocity`."""
+        checked2(q_dot, "joint velocities q̇ [rad/s]")
         return np.array(self.friction_terms(q_dot, smoothing_velocity))
 
     def friction_terms(self, q_dot, smoothing_velocity: float | None = None):
@@ -799,9 +803,9 @@ class FiveBar:
         Type 1 singularity (``B_ii = 0``, or within ``type1_margin`` of it, measured as in
         :meth:`type1_proximity`), where end-effector coordinates break down.
         """
-        x0, x1 = unpack2(x)
-        xd0, xd1 = unpack2(x_dot)
-        tau0, tau1 = unpack2(tau)
+        x0, x1 = checked2(x, "end-effector position x [m]")
+        xd0, xd1 = checked2(x_dot, "end-effector velocity ẋ [m/s]")
+        tau0, tau1 = checked2(tau, "joint torques τ [N·m]")
         q0, q1 = self._joint_angles((x0, x1))
         c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_vectors(x0, x1, q0, q1)
         self._check_type1(b11, b22, (x0, x1), type1_margin)
@@ -847,6 +851,8 @@ class FiveBar:
         g_q + f(q̇)`` and ``w_x = M_xq q̈ + M_xx ẍ + c_x + g_x`` (paper's robot, eq. 56:
         ``τ = Z q̈ + f − Bᵀλ``, ``Aᵀλ = m ẍ``). Undefined on the Type 2 locus unless the
         criterion holds; this form divides by ``det A`` and raises there."""
+        checked2(x_dot, "end-effector velocity ẋ [m/s]")
+        checked2(x_ddot, "end-effector acceleration ẍ [m/s²]")
         q = self.inverse_geometry(x)
         q_dot = self.joint_velocity(x, q, x_dot)
         q_ddot = self.joint_acceleration(x, q, x_dot, q_dot, x_ddot)

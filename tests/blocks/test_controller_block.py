@@ -83,7 +83,8 @@ def test_non_finite_input_raises_instead_of_returning_nan():
     inputs = _inputs(0.1)
     inputs["estimated_state"][2] = np.nan
     _fix(controller, context, inputs)
-    with pytest.raises(ControllerDivergenceError, match="non-finite torque"):
+    with pytest.raises(ControllerDivergenceError,
+                       match=r"controller: input estimated_state = \[.*nan.*\] is not finite"):
         controller.GetOutputPort("actuation").Eval(context)
 
 

@@ -216,7 +216,10 @@ def test_one_joint_encoder_is_the_two_joint_one_on_a_single_angle(counts, delay)
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    (dict(counts_per_revolution=-1), "must be ≥ 0"),
+    (dict(counts_per_revolution=-1), r"JointEncoder: counts_per_revolution = -1 must be an "
+                                     r"integer ≥ 0"),
+    (dict(delay_samples=1.5), r"JointEncoder: delay_samples = 1\.5 must be an integer ≥ 0"),
+    (dict(period=float("nan")), r"JointEncoder: period = nan must be ≥ 0 s"),
     (dict(num_joints=0), "num_joints"),
     (dict(initial_joint_state=(0.0, 0.0)), "needs 4 entries"),
     (dict(period=0.0, delay_samples=1), "sampling period"),
