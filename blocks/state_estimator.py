@@ -22,7 +22,7 @@ from models.scalar import value_of
 def FiveBarStateEstimator_(T):
     class Impl(LeafSystem_[T]):
         """Estimates the end-effector state and the assembly mode from the joint encoders
-        (DESIGN.md §5, paper §3.4).
+        (paper §3.4; the branch choice is explained in models.estimation.forward_geometry).
 
         .. pydrake_system::
 

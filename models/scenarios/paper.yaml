@@ -1,7 +1,8 @@
 # The paper's experiment (Six et al. 2017, §4): Table 2 return trip A → B → A crossing
 # the Type 2 singularity at S twice, robust computed torque at 1 kHz, ε = ε_s = 0.1.
-# The B→A crossing velocity is (0, +0.374): Table 2 prints −0.374 (erratum, DESIGN.md §4).
-# Every key not given here keeps the value of models.scenario.Scenario().
+# The B→A crossing velocity is (0, +0.374): Table 2 prints −0.374, an erratum (going up
+# from B with −0.374 the leg would cross the Type 2 locus three times; see the README).
+# Every key not given here keeps the value of models.config.scenario.Scenario().
 name: paper
 trajectory:
   legs:

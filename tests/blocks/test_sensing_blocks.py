@@ -132,7 +132,7 @@ def test_estimator_follows_the_robot_through_both_crossings(kernel_velocity):
 
 
 def test_nearest_previous_estimate_would_mirror_at_the_crossing():
-    """The failure the prediction-based choice avoids (DESIGN.md §5)."""
+    """The failure the prediction-based choice avoids: nearest-previous-estimate mirrors back."""
     times = np.arange(0.25, 0.45, 0.001)
     x_prev = TRAJECTORY.position(times[0])
     naive_modes = []

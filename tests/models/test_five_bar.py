@@ -1,5 +1,5 @@
-"""Geometry and kinematics of models.mechanisms.five_bar, checked against the definitions of
-DESIGN.md §3 by finite differences, independent formulas and round trips."""
+"""Geometry and kinematics of models.mechanisms.five_bar, checked against the definitions
+of its module docstring by finite differences, independent formulas and round trips."""
 
 import math
 from functools import partial
