@@ -21,24 +21,30 @@ from models.config.sections import ScenarioSetup
 #: The plant subsystem's name.
 PLANT_NAME = "five_bar_plant"
 
-#: Logged signals: name → (subsystem, output port).
-LOGGED_SIGNALS = {
-    "joint_state": (PLANT_NAME, "joint_state"),
-    "end_effector_state": (PLANT_NAME, "end_effector_state"),
-    "assembly_mode": (PLANT_NAME, "assembly_mode"),
-    "measured_joint_state": ("joint_encoder", "measured_joint_state"),
-    "desired_state": ("trajectory_source", "desired_state"),
-    "desired_acceleration": ("trajectory_source", "desired_acceleration"),
-    "desired_end_effector_state": ("trajectory_source", "desired_end_effector_state"),
-    "planned_assembly_mode": ("trajectory_source", "planned_assembly_mode"),
-    "estimated_end_effector_state": ("state_estimator", "estimated_end_effector_state"),
-    "estimated_assembly_mode": ("state_estimator", "assembly_mode"),
-    "actuation": ("controller", "actuation"),
-    "demanded_actuation": ("controller", "demanded_actuation"),
-    "sigma": ("controller", "sigma"),
-    "sigma_s": ("controller", "sigma_s"),
-    "inverse_condition": ("controller", "inverse_condition"),
-}
+def loop_signals(plant_name: str, diagnostics=("sigma", "sigma_s")) -> dict:
+    """The signals every five-bar-based loop logs: name → (subsystem, output port), for a
+    plant named ``plant_name`` and the controller's ``diagnostics`` ports (besides its
+    torques and ``inverse_condition``)."""
+    return {
+        "joint_state": (plant_name, "joint_state"),
+        "end_effector_state": (plant_name, "end_effector_state"),
+        "assembly_mode": (plant_name, "assembly_mode"),
+        "measured_joint_state": ("joint_encoder", "measured_joint_state"),
+        "desired_state": ("trajectory_source", "desired_state"),
+        "desired_acceleration": ("trajectory_source", "desired_acceleration"),
+        "desired_end_effector_state": ("trajectory_source", "desired_end_effector_state"),
+        "planned_assembly_mode": ("trajectory_source", "planned_assembly_mode"),
+        "estimated_end_effector_state": ("state_estimator", "estimated_end_effector_state"),
+        "estimated_assembly_mode": ("state_estimator", "assembly_mode"),
+        "actuation": ("controller", "actuation"),
+        "demanded_actuation": ("controller", "demanded_actuation"),
+        **{name: ("controller", name) for name in diagnostics},
+        "inverse_condition": ("controller", "inverse_condition"),
+    }
+
+
+#: Logged signals of the five-bar's loop: name → (subsystem, output port).
+LOGGED_SIGNALS = loop_signals(PLANT_NAME)
 
 _JOINTS = [("q11", "rad"), ("q21", "rad"), ("q11_dot", "rad/s"), ("q21_dot", "rad/s")]
 _END_EFFECTOR = [("x", "m"), ("y", "m"), ("x_dot", "m/s"), ("y_dot", "m/s")]

@@ -22,7 +22,7 @@ from diagrams.closed_loop import (
     common_metrics,
     max_or_nan,
 )
-from diagrams.five_bar_diagram import LOG_COLUMNS, connect_five_bar_loop
+from diagrams.five_bar_diagram import LOG_COLUMNS, connect_five_bar_loop, loop_signals
 from diagrams.visualization import add_closed_loop_visualizer
 from models.config.sections import ScenarioSetup
 from models.config.slotted_scenario import SlottedScenario
@@ -35,25 +35,11 @@ PLANT_NAME = "slotted_five_bar_plant"
 #: Logged signals: name → (subsystem, output port). ``measured_slot_state`` only with the
 #: slot encoder.
 LOGGED_SIGNALS = {
-    "joint_state": (PLANT_NAME, "joint_state"),
-    "end_effector_state": (PLANT_NAME, "end_effector_state"),
-    "assembly_mode": (PLANT_NAME, "assembly_mode"),
+    **loop_signals(PLANT_NAME, diagnostics=("sigma_p", "sigma_s")),
     "passive_joint_state": (PLANT_NAME, "passive_joint_state"),
-    "measured_joint_state": ("joint_encoder", "measured_joint_state"),
     "measured_slot_state": ("slot_encoder", "measured_joint_state"),
-    "desired_state": ("trajectory_source", "desired_state"),
-    "desired_acceleration": ("trajectory_source", "desired_acceleration"),
-    "desired_end_effector_state": ("trajectory_source", "desired_end_effector_state"),
     "desired_passive_joint_state": ("trajectory_source", "desired_passive_joint_state"),
-    "planned_assembly_mode": ("trajectory_source", "planned_assembly_mode"),
-    "estimated_end_effector_state": ("state_estimator", "estimated_end_effector_state"),
-    "estimated_assembly_mode": ("state_estimator", "assembly_mode"),
     "estimated_passive_joint_state": ("slot_state_estimator", "estimated_passive_joint_state"),
-    "actuation": ("controller", "actuation"),
-    "demanded_actuation": ("controller", "demanded_actuation"),
-    "sigma_p": ("controller", "sigma_p"),
-    "sigma_s": ("controller", "sigma_s"),
-    "inverse_condition": ("controller", "inverse_condition"),
 }
 
 _SHARED_COLUMNS = {"joint_state", "end_effector_state", "assembly_mode", "measured_joint_state",
