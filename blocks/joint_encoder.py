@@ -28,6 +28,9 @@ def JointEncoder_(T):
         block is an ideal sensor (direct feedthrough, stateless). Otherwise it samples
         every ``period`` seconds:
 
+        - ``offsets`` [rad] (one per joint, default 0): a constant error of each
+          encoder's zero, added to the true angle (before quantization); an ideal encoder
+          with offsets stays stateless, ``q + offsets``;
         - angles quantized to ``Δ = 2π/counts_per_revolution`` (round to nearest);
         - velocity: with quantization, the backward difference of quantized angles over
           one period ``(q_k − q_{k−1})/T`` (what a real drive computes); without it, the
@@ -42,7 +45,7 @@ def JointEncoder_(T):
 
         def _construct(self, *, period: float = 0.001, counts_per_revolution: int = 0,
                        delay_samples: int = 0, initial_joint_state=None,
-                       num_joints: int = 2, converter=None):
+                       num_joints: int = 2, offsets=None, converter=None):
             LeafSystem_[T].__init__(self, converter)
             if counts_per_revolution < 0 or delay_samples < 0:
                 raise ValueError(f"counts_per_revolution = {counts_per_revolution} and "
@@ -59,21 +62,27 @@ def JointEncoder_(T):
             if len(self.initial_joint_state) != 2 * n:
                 raise ValueError(f"initial_joint_state needs {2 * n} entries [q; q̇], got "
                                  f"{len(self.initial_joint_state)}")
+            self.offsets = (0.0,) * n if offsets is None else tuple(float(v) for v in offsets)
+            if len(self.offsets) != n or not all(np.isfinite(self.offsets)):
+                raise ValueError(f"offsets = {offsets} must be {n} finite angles [rad]")
+            self.has_offsets = any(v != 0.0 for v in self.offsets)
+            self._offset_vector = np.concatenate([self.offsets, np.zeros(n)])
             self.DeclareVectorInputPort("joint_state", 2 * n)
             self.is_ideal = self.counts_per_revolution == 0 and self.delay_samples == 0
             if self.is_ideal:
                 self.DeclareVectorOutputPort(
                     "measured_joint_state", 2 * n,
                     lambda context, output: output.SetFromVector(
-                        self.get_input_port().Eval(context)),
+                        self._offset(self.get_input_port().Eval(context))),
                     prerequisites_of_calc={self.all_input_ports_ticket()})
                 return
             if not self.period > 0.0:
                 raise ValueError(f"a quantized or delayed encoder needs a sampling period > 0 "
                                  f"s, got {period}")
-            initial = np.concatenate([quantize_angles(self.initial_joint_state[:n],
+            true_initial = self._offset(np.asarray(self.initial_joint_state))
+            initial = np.concatenate([quantize_angles(true_initial[:n],
                                                       self.counts_per_revolution),
-                                      self.initial_joint_state[n:]])
+                                      true_initial[n:]])
             self._buffer = self.DeclareDiscreteState(
                 BasicVector_[T](np.tile(initial, self.delay_samples + 1)))
             self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._shift)
@@ -89,10 +98,15 @@ def JointEncoder_(T):
                             counts_per_revolution=other.counts_per_revolution,
                             delay_samples=other.delay_samples,
                             initial_joint_state=other.initial_joint_state,
-                            num_joints=other.num_joints, converter=converter)
+                            num_joints=other.num_joints, offsets=other.offsets,
+                            converter=converter)
+
+        def _offset(self, joint_state):
+            """``[q + offsets; q̇]`` (the input itself when every offset is 0)."""
+            return joint_state + self._offset_vector if self.has_offsets else joint_state
 
         def _sample(self, context):
-            sample = self.get_input_port().Eval(context)
+            sample = self._offset(self.get_input_port().Eval(context))
             n = self.num_joints
             return np.concatenate([quantize_angles(sample[:n], self.counts_per_revolution),
                                    sample[n:]])

@@ -93,7 +93,8 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
     sensors = setup.sensors
     encoder = builder.AddNamedSystem("joint_encoder", JointEncoder(
         period=period, counts_per_revolution=sensors.encoder_counts_per_revolution,
-        delay_samples=sensors.delay_samples, initial_joint_state=(*q_start, 0.0, 0.0)))
+        delay_samples=sensors.delay_samples, initial_joint_state=(*q_start, 0.0, 0.0),
+        offsets=sensors.encoder_offsets))
     estimator_config = scenario.estimator
     estimator = builder.AddNamedSystem("state_estimator", FiveBarStateEstimator(
         robot=robot, period=period, initial_assembly_mode=trajectory.initial_assembly_mode,

@@ -103,7 +103,8 @@ def build_slotted_five_bar_diagram(setup: ScenarioSetup | SlottedScenario, *,
                                                 initial_passive_position=start.passive))
     encoder = add("joint_encoder", JointEncoder(
         period=period, counts_per_revolution=sensors.encoder_counts_per_revolution,
-        delay_samples=sensors.delay_samples, initial_joint_state=(*start.q, 0.0, 0.0)))
+        delay_samples=sensors.delay_samples, initial_joint_state=(*start.q, 0.0, 0.0),
+        offsets=sensors.encoder_offsets))
     estimator = add("state_estimator", FiveBarStateEstimator(
         robot=robot.five_bar, period=period,
         initial_assembly_mode=trajectory.report.assembly_mode,

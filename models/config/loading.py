@@ -25,6 +25,7 @@ reads back to the same object.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import types
@@ -159,10 +160,53 @@ def _type_name(annotation) -> str:
     return str(annotation)
 
 
-def typed_from_data(schema, data, *, path: str = ""):
+def typed_from_data(schema, data, *, path: str = "", defaults=None):
     """An instance of dataclass ``schema`` from the parsed mapping ``data`` (absent keys
-    keep the defaults). Raises :class:`ConfigError` naming the dotted key ``path``."""
-    return _convert(schema, data, path)
+    keep the defaults). Raises :class:`ConfigError` naming the dotted key ``path``.
+
+    ``defaults``: an instance of ``schema`` the keys of ``data`` are merged onto (it is
+    not modified): a nested mapping onto a nested dataclass merges key by key, anything
+    else (a scalar, a list, a mapping onto a section that is ``null``) replaces the value.
+    This is how a campaign's ``base_scenario`` overrides a scenario file."""
+    if defaults is None:
+        return _convert(schema, data, path)
+    if not isinstance(defaults, schema):
+        raise ConfigError(f"{path or 'the file'}: defaults must be a {schema.__name__}, got "
+                          f"a {type(defaults).__name__}")
+    return _merge(copy.deepcopy(defaults), data, path)
+
+
+def _merge(target, value, path: str):
+    """``target`` (a dataclass instance, modified in place) with mapping ``value`` merged
+    onto it (see :func:`typed_from_data`)."""
+    annotation = type(target)
+    hints = _check_keys(annotation, value, path)
+    for name, item in value.items():
+        child = f"{path}.{name}" if path else name
+        current = getattr(target, name)
+        if isinstance(item, dict) and dataclasses.is_dataclass(current) \
+                and not isinstance(current, type):
+            _merge(current, item, child)
+        else:
+            setattr(target, name, _convert(hints[name], item, child))
+    return target
+
+
+def _check_keys(annotation, value, path: str) -> dict:
+    """The type hints of dataclass ``annotation``, after checking that ``value`` is a
+    mapping of its keys only."""
+    label = path or "the file"
+    if not isinstance(value, dict):
+        raise ConfigError(f"{label} = {value!r} must be a mapping of keys, got a "
+                          f"{_kind(value)}")
+    hints = typing.get_type_hints(annotation)
+    known = {f.name for f in dataclasses.fields(annotation) if f.init}
+    unknown = sorted(set(value) - known)
+    if unknown:
+        where = f"{path}." if path else ""
+        raise ConfigError(f"unknown key {where}{unknown[0]} (known keys"
+                          f"{' of ' + path if path else ''}: {', '.join(sorted(known))})")
+    return hints
 
 
 def _convert(annotation, value, path: str):
@@ -177,16 +221,7 @@ def _convert(annotation, value, path: str):
             return _convert(non_null[0], value, path)
         raise ConfigError(f"{label}: unsupported schema annotation {annotation}")
     if dataclasses.is_dataclass(annotation):
-        if not isinstance(value, dict):
-            raise ConfigError(f"{label} = {value!r} must be a mapping of keys, got a "
-                              f"{_kind(value)}")
-        hints = typing.get_type_hints(annotation)
-        known = {f.name for f in dataclasses.fields(annotation) if f.init}
-        unknown = sorted(set(value) - known)
-        if unknown:
-            where = f"{path}." if path else ""
-            raise ConfigError(f"unknown key {where}{unknown[0]} (known keys"
-                              f"{' of ' + path if path else ''}: {', '.join(sorted(known))})")
+        hints = _check_keys(annotation, value, path)
         arguments = {name: _convert(hints[name], item, f"{path}.{name}" if path else name)
                      for name, item in value.items()}
         return annotation(**arguments)

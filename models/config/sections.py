@@ -9,7 +9,7 @@ mechanism has more to say:
 - :class:`ControllerSection`: the law's kind, the outer-loop gains of eq. (55)
   (``Kp = ω²``, ``Kd = 2ζω``), the control period, the torque limit, the feed-forward
   friction's smoothing and the controller's model error (:class:`ModelScaleConfig`);
-- :class:`SensorSection`: encoder quantization and transport delay;
+- :class:`SensorSection`: encoder quantization, transport delay and zero offsets;
 - :class:`SimulationSection`: duration, Drake's integrator settings (turned into a
   ``pydrake.systems.analysis.SimulatorConfig`` by
   :meth:`SimulationSection.simulator_config`) and the divergence guards.
@@ -170,18 +170,27 @@ class ControllerSection:
 class SensorSection:
     """Encoders: ``encoder_counts_per_revolution`` (0 = ideal) quantizes ``q``; with
     quantization the velocity is the backward difference of quantized angles over one
-    control period; ``delay_samples`` control periods of transport delay."""
+    control period; ``delay_samples`` control periods of transport delay;
+    ``encoder_offsets`` [rad]: a constant error of each active encoder's zero (its
+    calibration), added to the true angle before quantization (default 0: exact)."""
 
     encoder_counts_per_revolution: int = 0
     delay_samples: int = 0
+    encoder_offsets: list[float] = field(default_factory=lambda: [0.0, 0.0])
 
     MAX_COUNTS = 1 << 40
     MAX_DELAY_SAMPLES = 1000
+    #: Largest encoder offset accepted [rad] (a calibration error, not a mounting flip).
+    MAX_ENCODER_OFFSET = 0.1
 
     def check(self, period: float):
         check_integer("sensors.encoder_counts_per_revolution",
                       self.encoder_counts_per_revolution, 0, self.MAX_COUNTS)
         check_integer("sensors.delay_samples", self.delay_samples, 0, self.MAX_DELAY_SAMPLES)
+        check_vector("sensors.encoder_offsets", self.encoder_offsets, 2, "rad")
+        for index, offset in enumerate(self.encoder_offsets):
+            check_range(f"sensors.encoder_offsets[{index}]", offset,
+                        -self.MAX_ENCODER_OFFSET, self.MAX_ENCODER_OFFSET, "rad")
         if period == 0.0 and (self.delay_samples > 0 or self.quantized()):
             raise ScenarioError("sensors: quantization and delay need a sampled controller "
                                 "(controller.period > 0)")
@@ -278,3 +287,25 @@ class ScenarioSetup:
     @classmethod
     def of(cls, scenario, **derived) -> "ScenarioSetup":
         return cls(scenario=copy.deepcopy(scenario), **derived)
+
+
+# ----------------------------------------------------------------------------- plan memo
+#: Plans a memo keeps (the oldest is dropped beyond): a campaign sweeping the robot plans
+#: every run anew, one sweeping only the controller or sensors plans once per worker.
+MAX_MEMOIZED_PLANS = 16
+
+
+def planned(scenario, plans: dict | None, plan):
+    """``plan()`` (``→ (robot, trajectory)`` of ``scenario``), memoized in ``plans``
+    under the scenario's mechanism and the ``repr`` of its ``robot`` and ``trajectory``
+    sections (dataclasses of numbers and lists: equal reprs, equal sections). The robot
+    and the plan are immutable once built, so runs may share them. ``plans=None``: no
+    memo."""
+    if plans is None:
+        return plan()
+    key = (scenario.mechanism, repr(scenario.robot), repr(scenario.trajectory))
+    if key not in plans:
+        while len(plans) >= MAX_MEMOIZED_PLANS:
+            plans.pop(next(iter(plans)))
+        plans[key] = plan()
+    return plans[key]

@@ -224,3 +224,42 @@ def test_one_joint_encoder_is_the_two_joint_one_on_a_single_angle(counts, delay)
 def test_encoder_bad_configuration(kwargs, message):
     with pytest.raises(ValueError, match=message):
         JointEncoder(**kwargs)
+
+
+@pytest.mark.parametrize("counts, delay", [(0, 0), (2**17, 0), (2**17, 1), (0, 2)])
+def test_encoder_offsets_shift_the_measured_angles_only(counts, delay):
+    """An encoder with zero offsets ``(a, b)`` reads what an exact encoder reads of the
+    joint at ``q + (a, b)``: the same quantization, the same velocity (the offset is
+    constant, its backward difference is zero). Oracle: the exact encoder on the shifted
+    ramp."""
+    offsets = (8.7e-4, -4.1e-4)  # ±0.05° and a bit
+
+    def log(offsets, shift):
+        builder = DiagramBuilder()
+        times = np.array([0.0, 1.0])
+        q0 = np.array([1.0, 2.0]) + np.asarray(shift)
+        rate = np.array([0.37, -0.21])
+        values = np.column_stack([np.concatenate([q0, rate]),
+                                  np.concatenate([q0 + rate, rate])])
+        source = builder.AddSystem(TrajectorySource(
+            PiecewisePolynomial.FirstOrderHold(times, values)))
+        encoder = builder.AddSystem(JointEncoder(
+            period=0.001, counts_per_revolution=counts, delay_samples=delay,
+            initial_joint_state=(*q0, *rate), offsets=offsets))
+        builder.Connect(source.get_output_port(), encoder.GetInputPort("joint_state"))
+        logger = LogVectorOutput(encoder.GetOutputPort("measured_joint_state"), builder, 0.001)
+        simulator = Simulator(builder.Build())
+        simulator.AdvanceTo(0.03)
+        return logger.FindLog(simulator.get_context()).data().T
+
+    with_offsets = log(offsets, (0.0, 0.0))
+    shifted_exact = log((0.0, 0.0), offsets)
+    np.testing.assert_allclose(with_offsets, shifted_exact, rtol=0, atol=1e-12)
+    assert np.abs(with_offsets[:, :2] - log((0.0, 0.0), (0.0, 0.0))[:, :2]).max() > 3e-4
+
+
+def test_encoder_offsets_are_refused_when_malformed():
+    with pytest.raises(ValueError, match="offsets"):
+        JointEncoder(offsets=(0.1,))
+    with pytest.raises(ValueError, match="offsets"):
+        JointEncoder(offsets=(0.0, float("nan")))

@@ -6,6 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from models.config.loading import ConfigError, typed_from_data
 from models.config.scenario import (
     PAPER_SCENARIO,
     LegConfig,
@@ -155,3 +156,38 @@ def test_modified_scenario_validates():
     assert plan.sign_change_times == plan.crossing_times  # the plain third leg: no crossing
     np.testing.assert_allclose(plan.crossings[0].acceleration,
                                2.05 * plan.crossings[0].admissible_direction, rtol=1e-15)
+
+
+def test_defaults_merge_nested_keys_and_replace_lists():
+    """``typed_from_data(..., defaults=)`` merges a nested mapping key by key onto the
+    defaults' section and replaces lists; the defaults object is left alone. Oracle: the
+    same scenario written out in full."""
+    base = load_scenario(data="controller: {natural_frequency: 12.0, epsilon: 0.2}")
+    merged = typed_from_data(Scenario, {"controller": {"epsilon_s": 0.3},
+                                        "robot": {"proximal_lengths": [0.1, 0.1]}},
+                             defaults=base)
+    full = load_scenario(data="controller: {natural_frequency: 12.0, epsilon: 0.2, "
+                              "epsilon_s: 0.3}\nrobot: {proximal_lengths: [0.1, 0.1]}")
+    assert merged == full
+    assert base.controller.epsilon_s == 0.1 and base.robot.proximal_lengths == [0.09, 0.09]
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"controler": {}}, r"unknown key base_scenario\.controler"),
+    ({"controller": {"epsilon": "big"}}, r"base_scenario\.controller\.epsilon = 'big' must be"),
+    ({"controller": 3}, r"base_scenario\.controller = 3 must be a mapping"),
+])
+def test_defaults_merge_names_the_key_path(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        typed_from_data(Scenario, overrides, path="base_scenario", defaults=Scenario())
+
+
+@pytest.mark.parametrize("offsets, message", [
+    ([0.0], r"sensors\.encoder_offsets = \[0\.0\] must be a list of 2"),
+    ([0.0, 0.2], r"sensors\.encoder_offsets\[1\] = 0\.2 must be in \[-0\.1, 0\.1\] rad"),
+])
+def test_encoder_offsets_are_checked(offsets, message):
+    scenario = load_scenario()
+    scenario.sensors.encoder_offsets = offsets
+    with pytest.raises(ScenarioError, match=message):
+        scenario.validate()
