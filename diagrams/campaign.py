@@ -1,33 +1,51 @@
-"""Run a campaign in parallel worker processes: one row of metrics per run, as CSV.
+"""Run a campaign on a pool of worker processes or a Dask cluster: one row per run, as CSV.
 
     python -m diagrams.campaign FILE.yaml [--out DIR] [--workers N] [--runs N]
+        [--scheduler local[:N] | tcp://host:port] [--max-runs N] [--overwrite] [--quiet]
 
-The campaign (``models.config.campaign``; shipped ones in ``models/scenarios/campaigns/``) is
-expanded in the parent process into runs, each a run id and the full scenario as YAML
-text. Worker processes (``spawn`` start method) load that text, validate it, build their
-own Diagram and simulate it (:func:`diagrams.simulation.simulate`); nothing Drake crosses
-a process boundary (DESIGN.md §7). Each worker returns a flat row (plain values).
+The campaign (:mod:`models.config.campaign`; shipped ones in
+``models/scenarios/campaigns/``) is read with the mechanism registry
+(:func:`load_campaign`: base scenarios of any registered mechanism) and expanded in the
+parent process into runs, each a run id and the full scenario as YAML text. Workers
+(:mod:`diagrams.campaign_worker`) load that text, validate it (planning each robot and
+trajectory once per worker), build their own Diagram and simulate it; nothing Drake
+crosses a process boundary. Each worker returns a flat row of plain values.
 
-Outputs in ``--out`` (default ``out/campaigns/<name>/``):
+Where runs execute (:mod:`diagrams.campaign_backends`, any ``concurrent.futures``
+executor): by default ``--workers`` spawned processes on this machine; with
+``--scheduler local[:N]`` a Dask ``LocalCluster``; with ``--scheduler tcp://host:port``
+the Dask cluster of that scheduler. Same seed, same rows, whatever the backend and the
+number of workers. ``--workers`` is capped at the number of runs and at the machine's
+CPUs; the summary reports the workers used.
+
+Outputs in ``--out`` (default ``out/campaigns/<name>/``; a folder that already holds a
+``runs.csv`` is refused unless ``--overwrite``):
 
 - ``runs.csv``: one row per run. Rows are appended and flushed as runs finish (so a
   killed campaign keeps them), then the file is rewritten sorted by run id. Same campaign
-  and seed → the same file for any number of workers, **byte for byte except the last
-  column, ``wall_time_s``** (the only timing-dependent value; compare the file without
-  it).
+  and seed → the same file for any backend and number of workers, **byte for byte except
+  the last column, ``wall_time_s``** (the only timing-dependent value).
+  :func:`read_campaign` loads it into a pandas DataFrame.
 - ``summary.json`` and ``summary.txt``: per controller kind and grid point, the success
-  rate, percentiles of the tracking error and of the peak torque, and the most common
-  reasons of failure.
+  rate, percentiles of the tracking error and of the peak torque, the most common
+  reasons of failure; the throughput (runs per second per worker) and the share of the
+  runs' time spent outside ``Simulator.AdvanceTo``.
+- ``success_rate.png``, ``distributions.png``, ``grid.png`` (:mod:`diagrams.campaign_figures`).
 - ``campaign.yaml``: the resolved campaign (self-contained: base scenarios inline).
 
 A run that raises (invalid scenario, an exception in a block, even a worker process that
 dies) is a row with ``success = False`` and its ``failure`` text, never a crash of the
-campaign. Ctrl+C stops the campaign: the runs in progress finish, every finished row is
-kept in ``runs.csv`` and the summary, then ``KeyboardInterrupt`` is re-raised (the CLI
-exits with status 130).
+campaign. Ctrl+C (SIGINT) stops the campaign: no run starts, the runs in progress finish,
+every finished row is kept in ``runs.csv`` and the summary, then ``KeyboardInterrupt`` is
+re-raised (exit status 130). SIGTERM stops it now: the workers are stopped (the local
+pool's processes killed, a ``LocalCluster`` closed; the runs in progress are lost), the
+finished rows and the summary are written, then :class:`CampaignTerminated` is raised
+(exit status 143).
 
-Exit status of the CLI: 0 when every run was executed (whatever their success: failures
-are data), 2 for an invalid campaign file, 130 when interrupted.
+Limits: at most :data:`models.config.campaign.MAX_RUNS` runs (``--max-runs``). Exit
+status of the CLI: 0 when every run was executed (whatever their success: failures are
+data), 2 for an invalid campaign or command line (one line on stderr, nothing run),
+130 when interrupted, 143 when terminated.
 """
 
 from __future__ import annotations
@@ -40,164 +58,141 @@ import dataclasses
 import io
 import json
 import math
-import multiprocessing
 import os
-import re
 import signal
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
-from diagrams.closed_loop import LEG_END_TOLERANCE_M
-from diagrams.mechanisms import load_scenario_file
+from diagrams.campaign_backends import Backend, DaskCluster, GivenExecutor, LocalPool
+from diagrams.campaign_figures import write_campaign_figures
+from diagrams.campaign_worker import (
+    ADVANCE_TIME,
+    METRIC_COLUMNS,
+    TIMING_COLUMN,
+    _failed_metrics,
+    normalize_failure,
+    run_campaign_row,
+)
+from diagrams.mechanisms import scenario_from_mapping
 from diagrams.outputs import jsonable
-from diagrams.simulation import simulate
+from models.config import campaign as campaign_config
 from models.config.campaign import (
     IDENTITY_COLUMNS,
+    MAX_RUNS,
     Campaign,
     CampaignError,
     CampaignRun,
+    check_budget,
     expand_campaign,
     format_value,
-    load_campaign,
 )
-from models.config.sections import ScenarioError
+from models.config.loading import ConfigError
 
-#: Metric columns of ``runs.csv`` after the parameter columns (units in the names; the
-#: definitions are :func:`diagrams.simulation.compute_metrics`'s). ``reason`` says why a
-#: run did not succeed (the normalized failure, or the success criterion it missed).
-METRIC_COLUMNS = (
-    "success", "reason", "crossings", "planned_crossings", "crossing_times_s",
-    "max_joint_error_rad", "rms_joint_error_rad", "max_cartesian_error_m",
-    "peak_torque_Nm", "peak_demanded_torque_Nm", "max_torque_jump_Nm",
-    "final_position_error_m", "max_leg_end_error_m", "assembly_mode_estimate_errors",
-    "min_inverse_condition", "simulated_time_s", "failure",
-)
-#: The last column: the only one that depends on the machine's load.
-TIMING_COLUMN = "wall_time_s"
+__all__ = ["METRIC_COLUMNS", "TIMING_COLUMN", "CampaignTerminated", "load_campaign", "main",
+           "normalize_failure", "read_campaign", "read_campaign_rows", "run_campaign",
+           "run_campaign_row"]
+
 CSV_NAME, SUMMARY_JSON_NAME, SUMMARY_TEXT_NAME = "runs.csv", "summary.json", "summary.txt"
 PERCENTILES = (50, 95, 100)
 #: Failure reasons reported per group in the summary.
 MOST_COMMON_REASONS = 3
+#: How often the scheduler checks for Ctrl+C and SIGTERM while runs are in progress [s].
+INTERRUPT_POLL_S = 0.1
 
 
-# ----------------------------------------------------------------------------- one run
-def run_campaign_row(run: CampaignRun) -> dict:
-    """Simulate one run (in the calling process) and return its flat row.
-
-    Never raises for a bad run: an invalid scenario, an exception while building or
-    simulating (including Drake's ``SystemExit`` on assertion failures) becomes
-    ``success = False`` with the failure text. Values are plain Python scalars and
-    strings, so the row pickles.
-    """
-    row = {"run_id": run.run_id, **run.parameters}
-    wall_start = time.perf_counter()
-    try:
-        setup = load_scenario_file(text=run.scenario_yaml).validate()
-        metrics = simulate(setup).metrics
-    except ScenarioError as error:
-        row.update(_failed_metrics(f"invalid scenario: {error}"))
-    except (Exception, SystemExit) as error:  # a bad run is a row, never a crash
-        row.update(_failed_metrics(f"{type(error).__name__}: {error}"))
-    else:
-        leg_errors = metrics.get("leg_end_errors_m") or [math.nan]
-        row.update({
-            "success": bool(metrics["success"]),
-            "reason": _reason(metrics, leg_end_tolerance=LEG_END_TOLERANCE_M),
-            "crossings": int(metrics["crossings"]),
-            "planned_crossings": int(metrics["planned_crossings"]),
-            "crossing_times_s": " ".join(format_value(float(t))
-                                         for t in metrics["crossing_times"]),
-            **{key: float(metrics[key]) for key in (
-                "max_joint_error_rad", "rms_joint_error_rad", "max_cartesian_error_m",
-                "peak_torque_Nm", "peak_demanded_torque_Nm", "max_torque_jump_Nm",
-                "final_position_error_m")},
-            "max_leg_end_error_m": float(max(leg_errors)),
-            "assembly_mode_estimate_errors": int(metrics["assembly_mode_estimate_errors"]),
-            "min_inverse_condition": float(metrics["min_inverse_condition"]),
-            "simulated_time_s": float(metrics["simulated_time_s"]),
-            "failure": metrics["failure"] or "",
-        })
-    row[TIMING_COLUMN] = time.perf_counter() - wall_start
-    return row
+class CampaignTerminated(Exception):
+    """The campaign was stopped by SIGTERM (its finished rows and summary are written)."""
 
 
-def _failed_metrics(failure: str) -> dict:
-    values = {column: math.nan for column in METRIC_COLUMNS}
-    values.update(success=False, reason=normalize_failure(failure), crossings=0,
-                  planned_crossings=0, crossing_times_s="", assembly_mode_estimate_errors=0,
-                  simulated_time_s=0.0, failure=failure)
-    return values
-
-
-def _reason(metrics: dict, *, leg_end_tolerance: float) -> str:
-    """Why a run did not succeed ('' if it did): its failure, else the missed criterion."""
-    if metrics["success"]:
-        return ""
-    if metrics["failure"]:
-        return normalize_failure(metrics["failure"])
-    if metrics["crossings"] != metrics["planned_crossings"]:
-        return (f"crossed {metrics['crossings']} times instead of "
-                f"{metrics['planned_crossings']}")
-    if max(metrics["leg_end_errors_m"], default=0.0) > leg_end_tolerance:
-        return f"leg end error > {leg_end_tolerance * 1e3:g} mm"
-    return "crossing outside its planned window"
-
-
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
-
-
-def normalize_failure(failure: str) -> str:
-    """A failure text with its numbers replaced by ``#`` and the time prefix removed, so
-    that runs failing the same way are counted together (e.g. ``torque demand # N·m
-    exceeds simulation.max_torque_Nm = # N·m``, also when the Simulator wraps a monitor's
-    message; whitespace runs collapsed). Numbers that name something are kept."""
-    text = re.sub(r"^stopped at t = \S+ s: ", "", failure.strip())
-    text = re.sub(r"^Simulator stopped at time \S+ because System failed with message: ", "",
-                  text).strip().strip('"')
-    text = re.sub(r"\s+", " ", text)
-    text = _NUMBER.sub(lambda m: m.group(0) if _inside_word(text, m) else "#", text)
-    return text[:160]
-
-
-def _inside_word(text: str, match: re.Match) -> bool:
-    """A number that names something (``A11``, ``max_step``, ``Type 1``) is kept."""
-    before = text[match.start() - 1] if match.start() > 0 else " "
-    return before.isalpha() or before == "_" or text[:match.start()].endswith("Type ")
+def load_campaign(filename: str | Path | None = None, *, data: str | None = None,
+                  directory: str | Path | None = None) -> Campaign:
+    """:func:`models.config.campaign.load_campaign` with the mechanism registry's
+    scenario converter: base scenarios of any registered mechanism."""
+    return campaign_config.load_campaign(filename, data=data, directory=directory,
+                                         scenario_from_mapping=scenario_from_mapping)
 
 
 # ----------------------------------------------------------------------------- campaign
 def run_campaign(campaign: Campaign, *, out_dir: str | Path, workers: int = 1,
                  progress: bool = True, runs: int | None = None,
-                 run_function: Callable[[CampaignRun], dict] = run_campaign_row) -> Path:
-    """Run every run of ``campaign`` in ``workers`` spawned processes; returns the path of
-    ``runs.csv`` in ``out_dir`` (created), next to ``summary.json``, ``summary.txt`` and
-    ``campaign.yaml``.
+                 run_function: Callable[[CampaignRun], dict] = run_campaign_row,
+                 scheduler: str | None = None, executor: Executor | None = None,
+                 overwrite: bool = False, max_runs: int = MAX_RUNS,
+                 figures: bool = True) -> Path:
+    """Run every run of ``campaign``; returns the path of ``runs.csv`` in ``out_dir``
+    (created), next to the summary, the figures and ``campaign.yaml``.
 
-    ``runs`` overrides the number of random samples (the first ones of the full
-    campaign). ``progress`` prints one line per finished run on stderr.
-    ``run_function`` (a picklable module-level function ``CampaignRun → row``) is the
-    worker's job; tests replace it. Interrupting (Ctrl+C) keeps every finished row, writes
-    the summary of those, then re-raises ``KeyboardInterrupt``.
+    Where: ``executor`` (any ``concurrent.futures.Executor``, owned by the caller,
+    ``workers`` runs in flight), else ``scheduler`` (Dask: ``local[:N]`` or
+    ``tcp://host:port``), else a local pool of ``workers`` spawned processes (capped at
+    the number of runs and the CPUs). ``runs`` overrides the number of random samples
+    (the first ones of the full campaign). ``progress`` prints runs done, failures and
+    the time left on stderr. ``run_function`` (a picklable module-level function
+    ``CampaignRun → row``) is the worker's job; tests replace it. An ``out_dir`` holding a
+    ``runs.csv`` is refused unless ``overwrite``; more than ``max_runs`` runs are refused.
+    Ctrl+C keeps every finished row, writes the summary of those, then re-raises
+    ``KeyboardInterrupt``; SIGTERM stops the workers, writes the same and raises
+    :class:`CampaignTerminated`.
     """
-    if workers < 1:
-        raise ValueError(f"workers = {workers} must be ≥ 1")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise CampaignError(f"workers = {workers!r} must be an integer ≥ 1")
+    check_budget(campaign, runs=runs, max_runs=max_runs)
+    planned = expand_campaign(campaign, runs=runs, max_runs=max_runs)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    planned = expand_campaign(campaign, runs=runs)
-    columns = campaign_columns(planned)
     csv_path = out_dir / CSV_NAME
+    if csv_path.exists() and not overwrite:
+        raise CampaignError(f"{out_dir} already holds a campaign's {CSV_NAME}: choose "
+                            "another --out or pass --overwrite")
+    used = min(workers, len(planned), os.cpu_count() or 1)
+    columns = campaign_columns(planned)
     ran = campaign if runs is None else dataclasses.replace(campaign, runs=int(runs))
-    (out_dir / "campaign.yaml").write_text(ran.to_yaml())  # reruns exactly these runs
+    with contextlib.ExitStack() as stack:
+        if executor is not None:
+            backend: Backend = GivenExecutor(executor, slots=min(workers, len(planned)))
+        elif scheduler is not None:
+            backend = stack.enter_context(DaskCluster(scheduler, workers=used))
+        else:
+            backend = LocalPool(used)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "campaign.yaml").write_text(ran.to_yaml())  # reruns exactly these runs
+        rows, stopped, wall_time = _run_streaming(
+            planned, backend=backend, run_function=run_function, csv_path=csv_path,
+            columns=columns, progress=progress)
+    rows.sort(key=lambda row: int(row["run_id"]))
+    write_rows(csv_path, rows, columns)
+    summary = summarize_campaign(rows, campaign=campaign, planned_runs=len(planned))
+    summary.update(backend=backend.name, workers=backend.slots, wall_time_s=wall_time,
+                   interrupted=stopped is not None, stopped_by=stopped or "",
+                   **throughput(rows, wall_time=wall_time, workers=backend.slots))
+    (out_dir / SUMMARY_JSON_NAME).write_text(json.dumps(jsonable(summary), indent=2) + "\n")
+    (out_dir / SUMMARY_TEXT_NAME).write_text(format_summary(summary) + "\n")
+    if figures:
+        write_campaign_figures(rows, out_dir, grid_axes=list(campaign.grid))
+    if stopped is not None and progress:
+        print(f"{stopped}: kept {len(rows)} of {len(planned)} runs in {csv_path}",
+              file=sys.stderr)
+    if stopped == "SIGTERM":
+        raise CampaignTerminated(f"terminated: kept {len(rows)} of {len(planned)} runs")
+    if stopped == "SIGINT":
+        raise KeyboardInterrupt
+    return csv_path
+
+
+def _run_streaming(planned, *, backend, run_function, csv_path, columns, progress):
+    """Execute ``planned``, appending each finished row to ``csv_path`` (flushed);
+    returns ``(rows, stopped, wall time)``, ``stopped`` being None, "SIGINT" or
+    "SIGTERM"."""
     rows: list[dict] = []
+    failures = [0]
     wall_start = time.perf_counter()
-    interrupted = False
+    stopped = None
     with csv_path.open("w", newline="") as stream:
         writer = csv.DictWriter(stream, fieldnames=columns, extrasaction="ignore")
         writer.writeheader()
@@ -205,145 +200,146 @@ def run_campaign(campaign: Campaign, *, out_dir: str | Path, workers: int = 1,
 
         def record(row: dict):
             rows.append(row)
+            failures[0] += not row["success"]
             writer.writerow(_format_row(row, columns))
             stream.flush()
             if progress:
                 print(_progress_line(row, finished=len(rows), total=len(planned),
+                                     failures=failures[0],
                                      elapsed=time.perf_counter() - wall_start),
                       file=sys.stderr, flush=True)
 
         try:
-            _execute(planned, workers=workers, run_function=run_function, record=record)
+            _execute(planned, backend=backend, run_function=run_function, record=record)
         except KeyboardInterrupt:
-            interrupted = True
-    wall_time = time.perf_counter() - wall_start
-    rows.sort(key=lambda row: int(row["run_id"]))
-    write_rows(csv_path, rows, columns)
-    summary = summarize_campaign(rows, campaign=campaign, planned_runs=len(planned))
-    summary.update(workers=workers, wall_time_s=wall_time, interrupted=interrupted)
-    (out_dir / SUMMARY_JSON_NAME).write_text(json.dumps(jsonable(summary), indent=2) + "\n")
-    (out_dir / SUMMARY_TEXT_NAME).write_text(format_summary(summary) + "\n")
-    if interrupted:
-        if progress:
-            print(f"interrupted: kept {len(rows)} of {len(planned)} runs in {csv_path}",
-                  file=sys.stderr)
-        raise KeyboardInterrupt
-    return csv_path
+            stopped = "SIGINT"
+        except CampaignTerminated:
+            stopped = "SIGTERM"
+    return rows, stopped, time.perf_counter() - wall_start
 
 
 def campaign_columns(planned: list[CampaignRun]) -> list[str]:
-    """``runs.csv`` columns: identity, parameters (in the campaign's order), metrics,
-    ``wall_time_s`` last."""
-    parameter_columns = list(planned[0].parameters) if planned else []
+    """``runs.csv`` columns: identity, parameters (in the campaign's order; the union
+    over the runs, for campaigns over several mechanisms), metrics, ``wall_time_s``
+    last."""
+    parameter_columns = list(dict.fromkeys(name for run in planned for name in run.parameters))
     identity = [c for c in IDENTITY_COLUMNS if c == "run_id" or c in parameter_columns]
     rest = [c for c in parameter_columns if c not in identity]
     return identity + rest + list(METRIC_COLUMNS) + [TIMING_COLUMN]
 
 
-def _execute(planned: list[CampaignRun], *, workers: int, run_function, record) -> None:
-    """Run ``planned`` on a spawn process pool, at most ``workers`` runs in flight (so that
-    the runs lost with a dying worker are known: they are rerun one by one in fresh
-    processes, and the one that kills its process again is recorded as such).
+def _execute(planned: list[CampaignRun], *, backend: Backend, run_function, record) -> None:
+    """Run ``planned`` on ``backend``, at most ``backend.slots`` runs in flight (so that
+    the runs lost with a dying worker are known: on a restartable backend they are rerun
+    one by one in fresh processes, and the one that kills its process again is recorded
+    as such).
 
     Ctrl+C (SIGINT) only sets a flag, checked between runs: no new run starts, the runs in
     progress finish and are recorded, then ``KeyboardInterrupt`` is raised. (Raising it
     wherever the signal lands could lose a run between its submission and its
-    bookkeeping.) A second Ctrl+C raises at once.
+    bookkeeping.) A second Ctrl+C raises at once. SIGTERM sets another flag: the workers
+    are stopped at once (``backend.terminate``), then :class:`CampaignTerminated` is
+    raised.
     """
-    context = multiprocessing.get_context("spawn")
-
-    def new_pool(size):
-        return ProcessPoolExecutor(max_workers=size, mp_context=context,
-                                   initializer=_prepare_worker)
-
+    slots = backend.slots
     queue = collections.deque(planned)
     in_flight: dict[Future, CampaignRun] = {}
-    with _interrupt_flag() as interrupted:
-        pool = new_pool(workers)
+    with _stop_flags() as (interrupted, terminated):
+        pool = backend.new_executor()
         try:
-            while in_flight or (queue and not interrupted.is_set()):
-                while queue and len(in_flight) < workers and not interrupted.is_set():
+            while (in_flight or (queue and not interrupted.is_set())) \
+                    and not terminated.is_set():
+                while queue and len(in_flight) < slots and not interrupted.is_set():
                     run = queue.popleft()
                     in_flight[pool.submit(run_function, run)] = run
                 done, _ = wait(in_flight, timeout=INTERRUPT_POLL_S,
                                return_when=FIRST_COMPLETED)
+                if terminated.is_set():
+                    break
                 lost = []
                 for future in done:
                     run = in_flight.pop(future)
-                    outcome = _outcome(future, run)
+                    outcome = _outcome(future, run, lost_errors=backend.lost)
                     if outcome is None:
                         lost.append(run)
                     else:
                         record(outcome)
                 if lost:  # the pool is broken: every run in flight is lost with it
                     for future, run in list(in_flight.items()):
-                        outcome = _outcome(future, run, timeout=None)
+                        outcome = _outcome(future, run, timeout=None,
+                                           lost_errors=backend.lost)
                         if outcome is None:
                             lost.append(run)
                         else:
                             record(outcome)
                     in_flight.clear()
-                    pool.shutdown(wait=True, cancel_futures=True)
+                    backend.shutdown(pool)
                     if interrupted.is_set():  # e.g. Ctrl+C reached a starting worker
                         break
                     for run in sorted(lost, key=lambda r: int(r.run_id)):
-                        record(_run_isolated(run, new_pool=new_pool,
-                                             run_function=run_function))
-                    pool = new_pool(workers)
+                        record(_run_isolated(run, backend=backend, run_function=run_function))
+                    pool = backend.new_executor()
         finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            if terminated.is_set():
+                backend.terminate(pool)
+            else:
+                backend.shutdown(pool)
+        if terminated.is_set():
+            raise CampaignTerminated
         if interrupted.is_set():
             raise KeyboardInterrupt
 
 
-#: How often the scheduler checks for Ctrl+C while runs are in progress [s].
-INTERRUPT_POLL_S = 0.1
-
-
 @contextlib.contextmanager
-def _interrupt_flag():
-    """A flag set by SIGINT while the block runs (second SIGINT: KeyboardInterrupt). Left
-    alone if SIGINT is ignored or this is not the main thread (then Ctrl+C raises where it
-    lands, as usual)."""
-    flag = threading.Event()
+def _stop_flags():
+    """Two flags, set by SIGINT (a second SIGINT raises KeyboardInterrupt) and SIGTERM
+    while the block runs. Left alone if a signal is ignored or this is not the main
+    thread (then Ctrl+C raises where it lands, as usual)."""
+    interrupted, terminated = threading.Event(), threading.Event()
 
-    def handler(signum, frame):
-        if flag.is_set():
+    def on_interrupt(signum, frame):
+        if interrupted.is_set():
             raise KeyboardInterrupt
-        flag.set()
+        interrupted.set()
 
-    previous, installed = None, False
+    def on_terminate(signum, frame):
+        terminated.set()
+
+    installed = []
+    for signum, handler in ((signal.SIGINT, on_interrupt), (signal.SIGTERM, on_terminate)):
+        try:
+            previous = signal.getsignal(signum)
+            if previous is not signal.SIG_IGN:
+                signal.signal(signum, handler)
+                installed.append((signum, previous))
+        except ValueError:  # not the main thread
+            pass
     try:
-        previous = signal.getsignal(signal.SIGINT)
-        if previous is not signal.SIG_IGN:
-            signal.signal(signal.SIGINT, handler)
-            installed = True
-    except ValueError:  # not the main thread
-        pass
-    try:
-        yield flag
+        yield interrupted, terminated
     finally:
-        if installed:
-            signal.signal(signal.SIGINT, previous)
+        for signum, previous in installed:
+            signal.signal(signum, previous)
 
 
-def _outcome(future: Future, run: CampaignRun, *, timeout: float | None = 0) -> dict | None:
+def _outcome(future: Future, run: CampaignRun, *, timeout: float | None = 0,
+             lost_errors: tuple = ()) -> dict | None:
     """The row of a finished future; None if its worker process died."""
     try:
         return future.result(timeout=timeout)
-    except BrokenProcessPool:
+    except lost_errors:
         return None
-    except Exception as error:  # e.g. a row that does not pickle
+    except Exception as error:  # e.g. a row that does not pickle, a Dask KilledWorker
         return {"run_id": run.run_id, **run.parameters,
                 **_failed_metrics(f"{type(error).__name__}: {error}"), TIMING_COLUMN: 0.0}
 
 
-def _run_isolated(run: CampaignRun, *, new_pool, run_function) -> dict:
-    pool = new_pool(1)
+def _run_isolated(run: CampaignRun, *, backend: Backend, run_function) -> dict:
+    pool = backend.new_executor(1)
     try:
-        outcome = _outcome(pool.submit(run_function, run), run, timeout=None)
+        outcome = _outcome(pool.submit(run_function, run), run, timeout=None,
+                           lost_errors=backend.lost)
     finally:
-        pool.shutdown(wait=True)
+        backend.shutdown(pool)
     if outcome is None:
         failure = ("worker process died while simulating this run (e.g. a crash inside "
                    "Drake); rerun it alone with python -m diagrams.run to see why")
@@ -352,12 +348,17 @@ def _run_isolated(run: CampaignRun, *, new_pool, run_function) -> dict:
     return outcome
 
 
-def _prepare_worker():
-    """Workers ignore Ctrl+C (the parent stops the campaign and lets them finish) and
-    import the simulation once, so that ``wall_time_s`` of their first run does not
-    include it."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    import diagrams.simulation  # noqa: F401
+def throughput(rows: list[dict], *, wall_time: float, workers: int) -> dict:
+    """Runs per second (per worker), and the share of the runs' own time spent outside
+    ``Simulator.AdvanceTo`` (loading, validating, planning, building, metrics)."""
+    run_time = sum(float(r.get(TIMING_COLUMN) or 0.0) for r in rows)
+    advance = [float(r[ADVANCE_TIME]) for r in rows if r.get(ADVANCE_TIME) is not None]
+    timed = sum(float(r.get(TIMING_COLUMN) or 0.0) for r in rows
+                if r.get(ADVANCE_TIME) is not None)
+    rate = len(rows) / wall_time if wall_time > 0 else math.nan
+    return {"runs_per_second": rate, "runs_per_second_per_worker": rate / max(1, workers),
+            "run_time_s": run_time,
+            "share_outside_advance": (1.0 - sum(advance) / timed) if timed > 0 else math.nan}
 
 
 # ----------------------------------------------------------------------------- CSV
@@ -461,6 +462,10 @@ def format_summary(summary: dict) -> str:
     if "wall_time_s" in summary:
         header += (f", {summary['wall_time_s']:.1f} s wall time on "
                    f"{summary['workers']} worker(s)")
+        if summary.get("runs_per_second_per_worker") is not None:
+            header += (f" ({summary['runs_per_second_per_worker']:.2f} runs/s/worker, "
+                       f"{100 * summary['share_outside_advance']:.0f} % of run time outside "
+                       "AdvanceTo)")
     if summary.get("interrupted"):
         header += " (INTERRUPTED)"
     lines = [header,
@@ -485,50 +490,94 @@ def _triple(values: dict, scale: float, fmt: str) -> str:
                     for k in ("median", "p95", "max"))
 
 
-def _progress_line(row: dict, *, finished: int, total: int, elapsed: float) -> str:
+
+def read_campaign(directory: str | Path) -> pd.DataFrame:
+    """The rows of a campaign's ``runs.csv`` (``directory`` or the file itself) as a
+    pandas DataFrame: one row per run, numbers as numbers, ``success`` as bool, text
+    columns as strings, ``crossing_times_s`` as a list of floats per run."""
+    path = Path(directory)
+    if path.is_dir():
+        path = path / CSV_NAME
+    rows = read_campaign_rows(path)
+    frame = pd.DataFrame.from_records(rows)
+    if "crossing_times_s" in frame:
+        frame["crossing_times_s"] = [
+            [float(t) for t in str(text).split()] for text in frame["crossing_times_s"]]
+    return frame
+
+
+def _progress_line(row: dict, *, finished: int, total: int, failures: int,
+                   elapsed: float) -> str:
     width = len(str(total))
     status = (f"success {row['max_joint_error_rad']:.3g} rad" if row["success"]
               else f"FAILED: {row['reason'][:70]}")
     eta = elapsed / finished * (total - finished)
     point = f" {row['grid_point']}" if row.get("grid_point") else ""
-    return (f"[{finished:>{width}d}/{total}] run {row['run_id']} {row.get('kind', '')}{point} "
-            f"{status} ({elapsed:.0f} s, ~{eta:.0f} s left)")
+    return (f"[{finished:>{width}d}/{total}, {failures} failed, {elapsed:.0f} s, "
+            f"~{eta:.0f} s left] run {row['run_id']} {row.get('kind', '')}{point} {status}")
 
 
 # ----------------------------------------------------------------------------- CLI
+class _Parser(argparse.ArgumentParser):
+    """Command-line errors as one line and exit status 2 (no usage dump)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m diagrams.campaign", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(prog="python -m diagrams.campaign", description=__doc__,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("campaign", type=Path, help="campaign YAML file")
     parser.add_argument("--out", type=Path, default=None,
                         help="output directory (default: out/campaigns/<name>)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="worker processes (default: the number of CPUs)")
+                        help="worker processes (default: the number of CPUs; capped at the "
+                             "number of runs and the CPUs)")
+    parser.add_argument("--scheduler", default=None,
+                        help="run on Dask: local[:N] (a LocalCluster of N workers) or the "
+                             "address of a running scheduler, tcp://host:port")
     parser.add_argument("--runs", type=int, default=None,
                         help="number of random samples, overriding the file's (the first "
                              "ones of the full campaign), for quick looks")
-    parser.add_argument("--quiet", action="store_true", help="no per-run progress lines")
+    parser.add_argument("--max-runs", type=int, default=MAX_RUNS,
+                        help=f"refuse campaigns of more runs (default {MAX_RUNS})")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the results already in --out")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args(argv)
+    out_dir = None
     try:
+        if args.workers < 1:
+            raise CampaignError(f"--workers = {args.workers} must be ≥ 1")
         campaign = load_campaign(args.campaign)
+        check_budget(campaign, runs=args.runs, max_runs=args.max_runs)
         if args.runs is not None:
-            expand_campaign(campaign, runs=args.runs)  # checks the override
-    except CampaignError as error:
-        print(f"invalid campaign: {error}", file=sys.stderr)
-        return 2
-    if args.workers < 1:
-        print(f"--workers = {args.workers} must be ≥ 1", file=sys.stderr)
-        return 2
-    out_dir = args.out or Path("out") / "campaigns" / campaign.name
-    try:
+            expand_campaign(campaign, runs=args.runs, max_runs=args.max_runs)
+        out_dir = args.out or Path("out") / "campaigns" / campaign.name
         csv_path = run_campaign(campaign, out_dir=out_dir, workers=args.workers,
-                                progress=not args.quiet, runs=args.runs)
+                                progress=not args.quiet, runs=args.runs,
+                                scheduler=args.scheduler, overwrite=args.overwrite,
+                                max_runs=args.max_runs)
     except KeyboardInterrupt:
-        print((out_dir / SUMMARY_TEXT_NAME).read_text())
+        _print_summary(out_dir)
         return 130
-    print((out_dir / SUMMARY_TEXT_NAME).read_text())
+    except CampaignTerminated:
+        _print_summary(out_dir)
+        return 143
+    except (ConfigError, OSError) as error:
+        text = str(error).splitlines()[0] if str(error) else type(error).__name__
+        print(f"invalid campaign: {text}", file=sys.stderr)
+        return 2
+    _print_summary(out_dir)
     print(f"wrote {csv_path}, {out_dir / SUMMARY_JSON_NAME}, {out_dir / SUMMARY_TEXT_NAME}")
     return 0
+
+
+def _print_summary(out_dir: Path | None) -> None:
+    path = None if out_dir is None else out_dir / SUMMARY_TEXT_NAME
+    if path is not None and path.exists():
+        print(path.read_text())
 
 
 if __name__ == "__main__":

@@ -33,6 +33,7 @@ from models.config.sections import (
     check_positive,
     check_range,
     check_vector,
+    planned,
 )
 from models.control.computed_torque import CONTROLLER_KINDS, ControlLaw, JointGains
 from models.estimation.forward_geometry import KERNEL_VELOCITY_SOURCES
@@ -198,10 +199,17 @@ class TrajectoryConfig:
 class ControllerConfig(ControllerSection):
     """The five-bar's controller (:class:`models.config.sections.ControllerSection`):
     ``kind`` robust | classical | pd; ``epsilon``/``epsilon_s``: thresholds of eqs.
-    (39)/(52), in (0, 0.5); the estimator's σ blend uses the same ``epsilon``."""
+    (39)/(52), in (0, 0.5); the estimator's σ blend uses the same ``epsilon``.
+    ``model_robot``: the robot the controller, the estimator and the planner believe in
+    (its geometry: a calibration), ``model_scale`` applied on top; ``None`` (default):
+    the simulated ``robot`` itself."""
 
     epsilon: float = 0.1
     epsilon_s: float = 0.1
+    model_robot: RobotConfig | None = None
+
+    #: The kinds a scenario of this mechanism may name (campaigns check theirs at load).
+    KINDS = CONTROLLER_KINDS
 
 
 @dataclass
@@ -294,22 +302,42 @@ class Scenario:
         check_positive("estimator.max_anchor_age", e.max_anchor_age, "s")
         self.simulation.check()
 
-    def validate(self) -> ScenarioSetup:
+    def validate(self, *, plans: dict | None = None) -> ScenarioSetup:
         """Check every value, then build the robot, the controller's model and law and
         plan the trajectory, once; returns the frozen :class:`ScenarioSetup`. Raises
-        :class:`ScenarioError` naming the key, the value and the limit."""
+        :class:`ScenarioError` naming the key, the value and the limit. ``plans``: a memo
+        (:func:`models.config.sections.planned`) reused when the robot and trajectory
+        sections are those of an earlier call (campaign workers pass one)."""
         self.check()
-        robot = self.robot.to_five_bar()
-        return self.setup_for(robot, self.trajectory.plan(robot))
+        model_robot = self.controller.model_robot
+        believed = self.robot if model_robot is None else model_robot
+        key = (MECHANISM, repr(believed), repr(self.trajectory))
+        nominal, plan = planned(plans, key, lambda: self._plan(model_robot is not None))
+        robot = nominal if model_robot is None else self.robot.to_five_bar()
+        return self.setup_for(robot, plan, nominal=nominal)
 
-    def setup_for(self, robot: FiveBar, trajectory) -> ScenarioSetup:
+    def _plan(self, calibrated: bool):
+        """The robot the controller believes in (``controller.model_robot`` when
+        ``calibrated``, else the simulated one) and the trajectory planned on it."""
+        if not calibrated:
+            robot = self.robot.to_five_bar()
+            return robot, self.trajectory.plan(robot)
+        try:
+            nominal = self.controller.model_robot.to_five_bar()
+        except ScenarioError as error:
+            raise ScenarioError(f"controller.model_robot: {error}") from None
+        return nominal, self.trajectory.plan(nominal)
+
+    def setup_for(self, robot: FiveBar, trajectory, *,
+                  nominal: FiveBar | None = None) -> ScenarioSetup:
         """The setup of this checked scenario for ``robot`` and ``trajectory`` (analysis
         uses it for a frictionless robot held at a point,
         :class:`models.planning.trajectory.HoldPosition`): the controller's model is
-        ``robot`` scaled by ``controller.model_scale``, the law this section's."""
+        ``nominal`` (default ``robot``) scaled by ``controller.model_scale``, the law this
+        section's."""
         c = self.controller
         scale = c.model_scale
-        model = robot.with_model_scale(inertia=scale.inertia, mass=scale.mass,
+        model = (robot if nominal is None else nominal).with_model_scale(inertia=scale.inertia, mass=scale.mass,
                                        friction=scale.friction)
         try:
             law = ControlLaw(model=model, kind=c.kind,

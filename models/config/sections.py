@@ -295,15 +295,14 @@ class ScenarioSetup:
 MAX_MEMOIZED_PLANS = 16
 
 
-def planned(scenario, plans: dict | None, plan):
-    """``plan()`` (``→ (robot, trajectory)`` of ``scenario``), memoized in ``plans``
-    under the scenario's mechanism and the ``repr`` of its ``robot`` and ``trajectory``
-    sections (dataclasses of numbers and lists: equal reprs, equal sections). The robot
-    and the plan are immutable once built, so runs may share them. ``plans=None``: no
+def planned(plans: dict | None, key: tuple, plan):
+    """``plan()`` (the robot and the trajectory of a scenario), memoized in ``plans``
+    under ``key``: the scenario's mechanism and the ``repr`` of every section the plan
+    depends on (dataclasses of numbers and lists: equal reprs, equal sections). Robots
+    and plans are immutable once built, so runs may share them. ``plans=None``: no
     memo."""
     if plans is None:
         return plan()
-    key = (scenario.mechanism, repr(scenario.robot), repr(scenario.trajectory))
     if key not in plans:
         while len(plans) >= MAX_MEMOIZED_PLANS:
             plans.pop(next(iter(plans)))

@@ -33,6 +33,7 @@ from models.config.sections import (
     check_positive,
     check_range,
     check_vector,
+    planned,
 )
 from models.control.computed_torque import JointGains
 from models.control.lpjts import LPJTS_CONTROLLER_KINDS, LPJTS_PROJECTIONS, SlottedControlLaw
@@ -119,6 +120,9 @@ class SlottedControllerConfig(ControllerSection):
     epsilon_s: float = 0.005
     projection: str = "paper"
 
+    #: The kinds a scenario of this mechanism may name (campaigns check theirs at load).
+    KINDS = LPJTS_CONTROLLER_KINDS
+
 
 @dataclass
 class SlottedSensorConfig(SensorSection):
@@ -164,9 +168,10 @@ class SlottedScenario:
     simulation: SlottedSimulationConfig = field(default_factory=SlottedSimulationConfig)
 
     # ------------------------------------------------------------- validation
-    def validate(self) -> ScenarioSetup:
+    def validate(self, *, plans: dict | None = None) -> ScenarioSetup:
         """Check every value, build the mechanism, the controller's model and law, plan
-        the arch, once; returns the frozen :class:`ScenarioSetup`."""
+        the arch, once; returns the frozen :class:`ScenarioSetup`. ``plans``: a memo of
+        robots and arches (:func:`models.config.sections.planned`)."""
         c, r = self.controller, self.robot
         check_choice("mechanism", self.mechanism, (MECHANISM,))
         if not isinstance(self.name, str) or not self.name:
@@ -183,12 +188,7 @@ class SlottedScenario:
         check_vector("robot.pivot", r.pivot, 2, "m")
         check_positive("robot.slot_inertia", r.slot_inertia, "kg·m²")
         check_positive("robot.slider_mass", r.slider_mass, "kg")
-        five_bar = r.five_bar.to_five_bar()
-        try:
-            robot = SlottedFiveBar(five_bar=five_bar, pivot=tuple(r.pivot),
-                                   slot_inertia=r.slot_inertia, slider_mass=r.slider_mass)
-        except ValueError as error:
-            raise ScenarioError(f"robot: {error}") from None
+        robot, arch = planned(plans, (MECHANISM, repr(r), repr(self.trajectory)), self._plan)
         s = c.model_scale
         model = robot.with_model_scale(inertia=s.inertia, mass=s.mass, friction=s.friction,
                                        slot_inertia=s.slot_inertia, slider_mass=s.slider_mass)
@@ -200,13 +200,23 @@ class SlottedScenario:
                 friction_smoothing_velocity=c.friction_smoothing_velocity)
         except ValueError as error:
             raise ScenarioError(f"controller: {error}") from None
-        arch = self.trajectory.plan(robot)
         if self.simulation.duration < arch.duration:
             raise ScenarioError(f"simulation.duration = {self.simulation.duration} s is "
                                 f"shorter than the arch (trajectory.duration = "
                                 f"{arch.duration} s)")
         return ScenarioSetup.of(self, robot=robot, controller_model=model, law=law,
                                 trajectory=arch)
+
+    def _plan(self):
+        """The mechanism (from the checked robot section) and its arch."""
+        r = self.robot
+        five_bar = r.five_bar.to_five_bar()
+        try:
+            robot = SlottedFiveBar(five_bar=five_bar, pivot=tuple(r.pivot),
+                                   slot_inertia=r.slot_inertia, slider_mass=r.slider_mass)
+        except ValueError as error:
+            raise ScenarioError(f"robot: {error}") from None
+        return robot, self.trajectory.plan(robot)
 
     # ------------------------------------------------------------- YAML
     def to_yaml(self) -> str:
