@@ -10,6 +10,7 @@ from models.config.loading import ConfigError, typed_from_data
 from models.config.scenario import (
     PAPER_SCENARIO,
     LegConfig,
+    RobotConfig,
     Scenario,
     ScenarioError,
     load_scenario,
@@ -191,3 +192,29 @@ def test_encoder_offsets_are_checked(offsets, message):
     scenario.sensors.encoder_offsets = offsets
     with pytest.raises(ScenarioError, match=message):
         scenario.validate()
+
+
+def test_model_robot_is_the_geometry_the_controller_and_planner_believe_in():
+    """``controller.model_robot`` equal to ``robot`` changes nothing (oracle: the setup
+    without it); a perturbed simulated robot under a nominal model_robot keeps the
+    nominal plan and model, and only the simulated robot moves."""
+    plain = load_scenario().validate()
+    same = load_scenario()
+    same.controller.model_robot = RobotConfig()
+    same = same.validate()
+    assert same.robot == plain.robot and same.controller_model == plain.controller_model
+    for t in (0.0, 0.35, 0.8, 1.4):
+        for a, b in zip(same.trajectory.joint(t), plain.trajectory.joint(t), strict=True):
+            np.testing.assert_array_equal(a, b)
+    calibrated = load_scenario()
+    calibrated.controller.model_robot = RobotConfig()
+    calibrated.robot.proximal_lengths = [0.0902, 0.0899]
+    calibrated = calibrated.validate()
+    assert calibrated.robot.proximal_lengths == (0.0902, 0.0899)
+    assert calibrated.controller_model == plain.controller_model
+    np.testing.assert_array_equal(calibrated.trajectory.joint(0.35)[0],
+                                  plain.trajectory.joint(0.35)[0])
+    broken = load_scenario()
+    broken.controller.model_robot = RobotConfig(end_effector_mass=-1.0)
+    with pytest.raises(ScenarioError, match=r"controller\.model_robot: robot\.end_effector_mass"):
+        broken.validate()
