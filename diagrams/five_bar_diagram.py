@@ -97,7 +97,8 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
         offsets=sensors.encoder_offsets))
     estimator_config = scenario.estimator
     estimator = builder.AddNamedSystem("state_estimator", FiveBarStateEstimator(
-        robot=setup.controller_model, period=period, initial_assembly_mode=trajectory.initial_assembly_mode,
+        robot=setup.controller_model, period=period,
+        initial_assembly_mode=trajectory.initial_assembly_mode,
         initial_end_effector_position=start, epsilon=setup.controller.epsilon,
         kernel_velocity=estimator_config.kernel_velocity,
         ambiguity_distance=estimator_config.ambiguity_distance,

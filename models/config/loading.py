@@ -13,7 +13,9 @@ through :func:`read_yaml_mapping` and :func:`typed_from_data`:
   file keep the dataclass defaults; an unknown key, a value of the wrong type (a string
   where a number is expected, a scalar where a list is expected, ``null`` where a value is
   required) raises :class:`ConfigError` naming the dotted key path, the value and what
-  was expected.
+  was expected. With ``defaults=`` (an instance of the schema) the mapping is merged onto
+  it instead (nested sections key by key, lists replaced): a campaign's ``base_scenario``
+  overrides on a scenario file, with the same key-path messages.
 
 This is the same contract as Drake's ``pydrake.common.yaml.yaml_load_typed`` (which the
 project used before), with two differences a user sees: the messages name the key path

@@ -337,8 +337,9 @@ class Scenario:
         section's."""
         c = self.controller
         scale = c.model_scale
-        model = (robot if nominal is None else nominal).with_model_scale(inertia=scale.inertia, mass=scale.mass,
-                                       friction=scale.friction)
+        believed = robot if nominal is None else nominal
+        model = believed.with_model_scale(inertia=scale.inertia, mass=scale.mass,
+                                          friction=scale.friction)
         try:
             law = ControlLaw(model=model, kind=c.kind,
                              gains=JointGains.from_natural_frequency(c.natural_frequency,

@@ -18,7 +18,9 @@ Each section's ``check`` raises :class:`ScenarioError` naming the key, the value
 limit. A scenario's ``validate()`` runs every check and plans the trajectory **once**,
 returning a :class:`ScenarioSetup`: the immutable bundle (robot, controller's model, law,
 plan, and a private copy of the resolved scenario) that builders, metrics, figures,
-replays and campaigns consume without calling back into the scenario.
+replays and campaigns consume without calling back into the scenario. ``validate(plans=)``
+takes a memo (:func:`planned`) so that a campaign worker plans each robot and trajectory
+once.
 """
 
 # No ``from __future__ import annotations``: yaml_dump_typed needs real annotations.
