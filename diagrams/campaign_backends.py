@@ -21,10 +21,11 @@ backend:
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from concurrent.futures import Executor, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
-from distributed import Client, LocalCluster
+from distributed import Client, LocalCluster, WorkerPlugin
 
 from diagrams.campaign_worker import prepare_worker
 from models.config.campaign import CampaignError
@@ -112,6 +113,18 @@ class GivenExecutor(Backend):
         pass  # the caller's: its futures are abandoned
 
 
+class IgnoreInterrupts(WorkerPlugin):
+    """Our ``LocalCluster``'s workers ignore SIGINT, as the local pool's do: a Ctrl+C in
+    the terminal reaches the whole process group, and the campaign (not each worker)
+    decides to let the runs in progress finish. Installed on every worker, also one the
+    nanny restarts (``setup`` runs in the worker process's main thread)."""
+
+    name = "singularity-crossing-ignore-interrupts"
+
+    def setup(self, worker):
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class DaskCluster(Backend):
     """A Dask distributed cluster: ``scheduler`` is ``local`` or ``local:N`` (a
     ``LocalCluster`` of ``N`` worker processes, default ``workers``) or a scheduler
@@ -133,6 +146,7 @@ class DaskCluster(Backend):
             self.cluster = LocalCluster(n_workers=size, threads_per_worker=1, processes=True,
                                         host="127.0.0.1", dashboard_address=None)
             self.client = Client(self.cluster)
+            self.client.register_plugin(IgnoreInterrupts())
         elif "://" in scheduler:
             try:
                 self.client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)

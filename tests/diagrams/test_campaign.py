@@ -728,7 +728,12 @@ def test_sigterm_stops_the_workers_and_writes_the_sorted_rows(tmp_path, schedule
     workers = [p for p in descendants.values() if p.is_running()]
     assert len(workers) >= 2
     campaign.send_signal(signal.SIGTERM)
-    _, err = campaign.communicate(timeout=60)
+    try:
+        _, err = campaign.communicate(timeout=60)
+    finally:
+        if campaign.poll() is None:
+            campaign.kill()
+            campaign.wait()
     assert campaign.returncode == 143, err
     gone, alive = psutil.wait_procs(list(descendants.values()), timeout=15)
     assert not alive, f"left running: {[(p.pid, p.name()) for p in alive]}"
@@ -764,3 +769,42 @@ def test_progress_reports_runs_done_failures_and_time_left(tmp_path, capsys):
     run_campaign(campaign, out_dir=tmp_path / "quiet", progress=False, run_function=_fake_row,
                  figures=False)
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scheduler", [None, "local:2"], ids=["local-pool", "dask-local"])
+def test_ctrl_c_in_a_terminal_lets_the_runs_in_progress_finish(tmp_path, scheduler):
+    """Ctrl+C in a terminal signals the whole process group (the campaign and every
+    worker it started): the workers must ignore it, the runs in progress finish as real
+    rows (no cancelled or killed-worker rows), nothing new starts, exit status 130."""
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "diagrams.campaign",
+               str(CAMPAIGN_DIRECTORY / "paper_robustness.yaml"), "--out", str(out),
+               "--runs", "4", "--workers", "2", "--quiet"]
+    if scheduler:
+        command += ["--scheduler", scheduler]
+    campaign = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, start_new_session=True)
+    csv_path = out / "runs.csv"
+    deadline = time.monotonic() + 120
+    while not (csv_path.exists() and len(csv_path.read_text().splitlines()) >= 2):
+        if time.monotonic() > deadline:
+            campaign.kill()
+            pytest.fail("no run finished in time")
+        time.sleep(0.05)
+    seen = len(csv_path.read_text().splitlines()) - 1
+    os.killpg(campaign.pid, signal.SIGINT)  # what the terminal does on Ctrl+C
+    try:
+        _, err = campaign.communicate(timeout=120)
+    finally:
+        if campaign.poll() is None:  # hung: do not leave it (or its group) behind
+            os.killpg(campaign.pid, signal.SIGKILL)
+            campaign.wait()
+    assert campaign.returncode == 130, err
+    rows = read_campaign_rows(csv_path)
+    assert seen <= len(rows) < 12
+    assert [row["run_id"] for row in rows] == [f"{i:04d}" for i in range(len(rows))]
+    for row in rows:  # every kept row is a simulated run, not a casualty of the signal
+        assert row["simulated_time_s"] > 0.2, row["failure"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped_by"] == "SIGINT" and summary["finished_runs"] == len(rows)
