@@ -35,6 +35,7 @@ from models.config.sections import (
     check_positive,
     check_range,
     check_vector,
+    planned,
 )
 from models.control.computed_torque import CONTROLLER_KINDS as LAW_KINDS
 from models.control.computed_torque import ControlLaw, JointGains
@@ -271,7 +272,9 @@ class ControllerConfig(ControllerSection):
     estimator's σ blend uses the same ``epsilon``, and ``tvlqr`` the robust law's for its
     nominal torque. ``model``: full (the robot's own model) | lumped (the paper's
     simplified model of it, :meth:`FiveBar.lumped_model`: distal masses at the tip, no
-    gravity)."""
+    gravity). ``model_robot``: the robot the controller, the estimator and the planner
+    believe in (its geometry: a calibration), ``model_scale`` applied on top; ``None``
+    (default): the simulated ``robot`` itself."""
 
     model_scale: FiveBarModelScaleConfig = field(default_factory=FiveBarModelScaleConfig)
 
@@ -279,6 +282,10 @@ class ControllerConfig(ControllerSection):
     epsilon_s: float = 0.1
     tvlqr: TvlqrConfig = field(default_factory=TvlqrConfig)
     model: str = "full"
+    model_robot: RobotConfig | None = None
+
+    #: The kinds a scenario of this mechanism may name (campaigns check theirs at load).
+    KINDS = CONTROLLER_KINDS
 
 
 @dataclass
@@ -375,27 +382,48 @@ class Scenario:
         self.simulation.check()
         self.simulation.check_cost(c.period)
 
-    def validate(self) -> ScenarioSetup:
+    def validate(self, *, plans: dict | None = None) -> ScenarioSetup:
         """Check every value, then build the robot, the controller's model and law and
         plan the trajectory, once; returns the frozen :class:`ScenarioSetup`. Raises
-        :class:`ScenarioError` naming the key, the value and the limit."""
+        :class:`ScenarioError` naming the key, the value and the limit. ``plans``: a memo
+        (:func:`models.config.sections.planned`) reused when the robot and trajectory
+        sections are those of an earlier call (campaign workers pass one)."""
         self.check()
-        robot = self.robot.to_five_bar()
-        return self.setup_for(robot, self.trajectory.plan(robot))
+        model_robot = self.controller.model_robot
+        believed = self.robot if model_robot is None else model_robot
+        key = (MECHANISM, repr(believed), repr(self.trajectory))
+        nominal, plan = planned(plans, key, lambda: self._plan(model_robot is not None))
+        robot = nominal if model_robot is None else self.robot.to_five_bar()
+        return self.setup_for(robot, plan, nominal=nominal)
 
-    def setup_for(self, robot: FiveBar, trajectory) -> ScenarioSetup:
+    def _plan(self, calibrated: bool):
+        """The robot the controller believes in (``controller.model_robot`` when
+        ``calibrated``, else the simulated one) and the trajectory planned on it."""
+        if not calibrated:
+            robot = self.robot.to_five_bar()
+            return robot, self.trajectory.plan(robot)
+        try:
+            nominal = self.controller.model_robot.to_five_bar()
+        except ScenarioError as error:
+            raise ScenarioError(f"controller.model_robot: {error}") from None
+        return nominal, self.trajectory.plan(nominal)
+
+    def setup_for(self, robot: FiveBar, trajectory, *,
+                  nominal: FiveBar | None = None) -> ScenarioSetup:
         """The setup of this checked scenario for ``robot`` and ``trajectory`` (analysis
         uses it for a frictionless robot held at a point,
         :class:`models.planning.trajectory.HoldPosition`): the controller's model is
-        ``robot`` (or with ``controller.model: lumped`` its simplified model) scaled by
-        ``controller.model_scale``, the law this section's (for
-        ``tvlqr``, the robust law: it gives the TVLQR's nominal torque)."""
+        ``nominal`` (default ``robot``; with ``controller.model: lumped`` its simplified
+        model) scaled by ``controller.model_scale``, the law this section's (for ``tvlqr``,
+        the robust law: it gives the TVLQR's nominal torque)."""
         c = self.controller
         scale = c.model_scale
-        known = robot.lumped_model() if c.model == "lumped" else robot
-        model = known.with_model_scale(inertia=scale.inertia, mass=scale.mass,
-                                       friction=scale.friction, link_mass=scale.link_mass,
-                                       center_of_mass=scale.center_of_mass)
+        believed = robot if nominal is None else nominal
+        if c.model == "lumped":
+            believed = believed.lumped_model()
+        model = believed.with_model_scale(inertia=scale.inertia, mass=scale.mass,
+                                          friction=scale.friction, link_mass=scale.link_mass,
+                                          center_of_mass=scale.center_of_mass)
         try:
             law = ControlLaw(model=model, kind="robust" if c.kind == "tvlqr" else c.kind,
                              gains=JointGains.from_natural_frequency(c.natural_frequency,

@@ -9,7 +9,7 @@ import pytest
 
 from diagrams.campaign import run_campaign_row
 from diagrams.simulation import simulate
-from models.config.campaign import Campaign, GridAxes, expand_campaign
+from models.config.campaign import Campaign, expand_campaign
 from models.config.scenario import SCENARIO_DIRECTORY, load_scenario
 from models.mechanisms.five_bar import FiveBar
 
@@ -105,9 +105,8 @@ def test_model_scale_scales_the_link_masses_and_centres_of_mass(link_mass, cente
 @pytest.mark.slow
 def test_campaign_rows_on_the_vertical_robot_with_link_mass_error():
     base = load_scenario(VERTICAL_SCENARIO)
-    campaign = Campaign(name="vertical_mass_error", base_scenario=base, kinds=["robust"],
-                        grid=GridAxes(link_mass_scale=[0.95, 1.05],
-                                      center_of_mass_scale=[1.05]))
+    campaign = Campaign(name="vertical_mass_error", scenarios=[base], kinds=["robust"],
+                        grid={"link_mass_scale": [0.95, 1.05], "center_of_mass_scale": [1.05]})
     runs = expand_campaign(campaign)
     assert len(runs) == 2
     rows = [run_campaign_row(run) for run in runs]

@@ -5,6 +5,9 @@ import pytest
 from pydrake.systems.controllers import LinearQuadraticRegulator
 
 from blocks.five_bar_plant import FiveBarPlant
+from diagrams.campaign import load_campaign
+from models.config.campaign import CAMPAIGN_DIRECTORY, expand_campaign
+from models.config.scenario import ScenarioError, load_scenario
 from models.control import tvlqr
 from models.control.tvlqr import LqrWeights, TvlqrSchedule
 from models.mechanisms.five_bar import FiveBar
@@ -125,15 +128,11 @@ def test_weights_are_validated():
     ("controller: {kind: lqr}", "tvlqr"),
 ])
 def test_scenario_refuses_bad_tvlqr_settings(text, message):
-    from models.config.scenario import ScenarioError, load_scenario
-
     with pytest.raises(ScenarioError, match=message):
         load_scenario(data=text).validate()
 
 
 def test_tvlqr_is_a_campaign_kind_and_the_comparison_campaign_expands():
-    from models.config.campaign import CAMPAIGN_DIRECTORY, expand_campaign, load_campaign
-
     campaign = load_campaign(CAMPAIGN_DIRECTORY / "controller_comparison.yaml")
     robustness = load_campaign(CAMPAIGN_DIRECTORY / "paper_robustness.yaml")
     assert campaign.kinds == ["robust", "tvlqr", "pd", "classical"]
