@@ -671,7 +671,11 @@ class FiveBar:
         On the locus both distal links lie on one line, so the elbows are
         ``l2_1 + l2_2`` (links stretched) or ``|l2_1 − l2_2|`` (folded) apart; for each
         ``q11`` both solutions ``q21`` are found and kept when the inverse geometry of the
-        working mode returns that very configuration.
+        working mode returns that very configuration. With equal distal lengths the folded
+        branch is the elbows coinciding, possible only at the intersections ``E`` of the
+        two proximal circles: there every point of the circle of radius ``l2`` about ``E``
+        has the same ``q`` (the folded distal pair swings freely about the common elbow,
+        ``ker A`` is the circle's tangent); the arcs the working mode reaches are kept.
         """
         l2a, l2b = self.distal_lengths
         (a2x, a2y) = self.base_joints[1]
@@ -679,6 +683,7 @@ class FiveBar:
         polylines = []
         for gap, sign_along in ((l2a + l2b, 1.0), (abs(l2a - l2b), -1.0)):
             if gap < 1e-12:
+                polylines.extend(self._coincident_elbow_locus(samples))
                 continue
             for branch in (1.0, -1.0):
                 points = []
@@ -702,6 +707,35 @@ class FiveBar:
                     mismatch = np.abs(np.angle(np.exp(1j * (q_igm - (q1, q2)))))
                     points.append(x if mismatch.max() < 1e-6 else None)
                 polylines.extend(_split_polylines(points))
+        return polylines
+
+    def _coincident_elbow_locus(self, samples: int) -> list[np.ndarray]:
+        """The folded Type 2 branch of equal distal links (:meth:`type2_locus`): arcs of
+        the circles of radius ``l2`` about the points where the elbows can coincide."""
+        (a1x, a1y), (a2x, a2y) = self.base_joints
+        (l1a, l1b), l2 = self.proximal_lengths, self.distal_lengths[0]
+        dx, dy = a2x - a1x, a2y - a1y
+        d = math.hypot(dx, dy)
+        along = (l1a * l1a - l1b * l1b + d * d) / (2.0 * d)
+        if d < 1e-12 or l1a * l1a - along * along <= 0.0:
+            return []
+        height = math.sqrt(l1a * l1a - along * along)
+        polylines = []
+        for side in (1.0, -1.0):
+            ex = a1x + (along * dx - side * height * dy) / d
+            ey = a1y + (along * dy + side * height * dx) / d
+            q = np.array([math.atan2(ey - a1y, ex - a1x), math.atan2(ey - a2y, ex - a2x)])
+            points = []
+            for angle in np.linspace(-math.pi, math.pi, samples):
+                x = np.array([ex + l2 * math.cos(angle), ey + l2 * math.sin(angle)])
+                try:
+                    q_igm = self.inverse_geometry(x)
+                except ValueError:
+                    points.append(None)
+                    continue
+                mismatch = np.abs(np.angle(np.exp(1j * (q_igm - q))))
+                points.append(x if mismatch.max() < 1e-6 else None)
+            polylines.extend(_split_polylines(points))
         return polylines
 
     def workspace_boundary(self, samples: int = 720) -> list[np.ndarray]:

@@ -310,6 +310,25 @@ def test_type2_locus_samples_lie_on_the_locus(robot):
         assert robot.type2_measures(x, q).inverse_condition < 1e-6
 
 
+def test_type2_locus_has_the_folded_branch_of_equal_distal_links():
+    """Equal distal links: det A = 0 also with the elbows coincident, at the upper
+    intersection E of the proximal circles; the locus then holds an arc of the circle of
+    radius l2 about E, all of it at one q, with ker A its tangent."""
+    robot = FiveBar.vertical_prototype()
+    elbow = np.array([0.06, math.sqrt(0.2**2 - 0.06**2)])
+    arcs = [line for line in robot.type2_locus(samples=720)
+            if np.allclose(np.hypot(*(line - elbow).T), 0.15, atol=1e-12)]
+    assert len(arcs) == 1 and len(arcs[0]) > 20
+    lowest = arcs[0][np.argmin(arcs[0][:, 1])]
+    np.testing.assert_allclose(lowest, elbow + (0.0, -0.15), atol=1e-3)  # 1.3 mm samples
+    for x in arcs[0][::7]:
+        q = robot.inverse_geometry(x)
+        np.testing.assert_allclose(robot.elbows(q), [elbow, elbow], atol=1e-9)
+        measures = robot.type2_measures(x, q)
+        assert measures.inverse_condition < 1e-6
+        assert abs(measures.kernel_direction @ (x - elbow)) < 1e-9
+
+
 def test_workspace_boundary_samples_are_type1(robot):
     for line in robot.workspace_boundary(samples=180):
         for x in line[1:-1:7]:
