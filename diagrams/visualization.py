@@ -68,6 +68,8 @@ BOUNDARY_COLOR = Rgba(0.55, 0.55, 0.55, 1.0)
 CURVE_LAYER = -0.0035
 #: The view's margin around the framed points [m].
 VIEW_MARGIN = 0.02
+#: Locus curves farther than this from the framed robot points [m] do not widen the view.
+LOCUS_FRAME_DISTANCE = 0.05
 VISUAL_PLANT_NAME = "visual_plant"
 
 
@@ -153,10 +155,21 @@ def scene_view(robot, *, paths: dict | None = None, view_points=None,
         drawn = [p[:: max(1, len(p) // 50)] for p in drawn if len(p)]
         view_points = robot_points(robot, np.vstack(drawn)) if drawn else None
     framed = [np.asarray(five_bar.base_joints, dtype=float)]
-    framed += [c for c in five_bar.type2_locus() if len(c)]
+    locus = [np.asarray(c, dtype=float) for c in five_bar.type2_locus() if len(c)]
     if view_points is not None:
-        framed.append(np.asarray(view_points, dtype=float).reshape(-1, 2))
+        view_points = np.asarray(view_points, dtype=float).reshape(-1, 2)
+        # Locus branches far from the robot's motion (e.g. the folded branch below the
+        # base of equal distal links) are drawn but do not widen the view.
+        locus = [c for c in locus if _distance_between(c, view_points) <= LOCUS_FRAME_DISTANCE]
+        framed.append(view_points)
+    framed += locus
     return view_bounds(np.vstack(framed), aspect_ratio)
+
+
+def _distance_between(curve: np.ndarray, points: np.ndarray) -> float:
+    """Smallest distance [m] between a sampled curve and a point set."""
+    step = max(1, len(curve) // 200)
+    return float(np.sqrt(((curve[::step, None, :] - points[None, :, :]) ** 2).sum(-1)).min())
 
 
 def draw_five_bar_scene(meshcat: Meshcat, *, robot, paths: dict | None = None,
