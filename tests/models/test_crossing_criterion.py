@@ -127,3 +127,53 @@ def test_shipped_vertical_scenario_plans_two_consistent_crossings():
     for crossing in plan.crossings:
         assert abs(crossing.criterion_residual) < 1e-9
         assert np.abs(crossing.crossing_torque).max() <= VERTICAL.torque_limit
+
+
+FOLD_ELBOW = np.array([0.06, math.sqrt(0.2**2 - 0.06**2)])
+FOLD_S = FOLD_ELBOW + (0.0, -0.15)  # lowest point of the folded branch
+
+
+def test_folded_branch_criterion_at_its_lowest_point():
+    """The shipped vertical crossing: elbows coincident, ker A horizontal. By mirror
+    symmetry the line of admissible accelerations is vertical through 0; the plant's own
+    dynamics lie on it, and holding there costs 1.06 N·m: the proximal links' weight
+    (0.39 N·m) plus half the hanging 22.4 N at the 0.06 m lever arm of the elbow."""
+    plan = CrossingTrajectory(VERTICAL, [Leg(
+        start=(0.06, 0.10), end=(0.06, 0.035), duration=1.0,
+        crossing=Crossing(point=tuple(FOLD_S), time=0.5, half_window=0.02,
+                          velocity=(0.0, -0.05), acceleration=0.0))])
+    crossing = plan.crossings[0]
+    np.testing.assert_allclose(crossing.locus_point, FOLD_S, atol=1e-12)
+    np.testing.assert_allclose(crossing.admissible_offset, 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.abs(crossing.admissible_direction), (0.0, 1.0), atol=1e-12)
+    q = VERTICAL.inverse_geometry(FOLD_S)
+    np.testing.assert_allclose(VERTICAL.kinematic_matrices(FOLD_S, q)[0],
+                               [[0.0, -0.15], [0.0, -0.15]], atol=1e-12)
+    for tau in ((1.0, -1.0), (0.3, 0.8), (-2.0, 1.5)):
+        x_ddot = VERTICAL.forward_dynamics(FOLD_S, crossing.velocity, tau)
+        row, offset, _ = VERTICAL.type2_criterion(FOLD_S, crossing.velocity)
+        assert abs(row @ x_ddot + offset) < 1e-9
+    weight = 9.81 * (2 * 0.8925 + 0.5)
+    lever = 0.2 * math.cos(math.radians(72.5424))
+    hold = 1.2093 * 9.81 * 0.11 * math.cos(math.radians(72.5424)) + 0.5 * weight * lever
+    at_rest = plan.crossings[0].crossing_torque  # at 0.05 m/s: the velocity terms are small
+    assert hold == pytest.approx(1.064, abs=1e-3)
+    np.testing.assert_allclose(np.abs(at_rest), hold, rtol=0.05)
+
+
+def test_crossing_the_folded_branch_flips_the_assembly_mode_not_the_working_mode():
+    """Above the fold the elbows stand apart one way, below the other way (they pass
+    through each other); the inverse geometry of the working mode is continuous and the
+    two forward-geometry solutions stay far apart (they do not merge at this locus)."""
+    above, below = FOLD_S + (0.0, 0.002), FOLD_S - (0.0, 0.002)
+    modes = [VERTICAL.assembly_mode(x) for x in (above, below)]
+    assert modes[0] == -modes[1] != 0
+    q_above, q_below = VERTICAL.inverse_geometry(above), VERTICAL.inverse_geometry(below)
+    assert np.abs(q_above - q_below).max() < 0.07  # 16.7 rad per metre × 4 mm
+    (e1a, e2a), (e1b, e2b) = VERTICAL.elbows(q_above), VERTICAL.elbows(q_below)
+    assert (e2a[0] - e1a[0]) * (e2b[0] - e1b[0]) < 0.0
+    for x, q in ((above, q_above), (below, q_below)):
+        x_plus, x_minus, clamped = VERTICAL.forward_geometry_branches(q)
+        assert not clamped and np.linalg.norm(x_plus - x_minus) > 0.29
+        chosen = VERTICAL.forward_geometry(q, VERTICAL.assembly_mode(x))
+        np.testing.assert_allclose(chosen, x, atol=1e-12)
