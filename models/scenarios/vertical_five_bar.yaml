@@ -26,13 +26,14 @@
 # the robust law on the robot's own model: 1.46 N·m, leaving B (holding plus the upward
 # acceleration); crossing torques 1.03 and 1.06 N·m.
 #
-# Model error: plan, robot and encoders (π is a whole number of counts) are exactly
-# mirror-symmetric, which keeps the wrench along ker A identically zero, so that even the
-# classical CTC would pass. Like any identified robot, the controller's model is not
-# exact here: joint 1's inertia is 5% high (model_scale.inertia), which breaks the
-# symmetry: the classical CTC then diverges at the first crossing, the robust law tracks
-# to 0.07 mm within ±2 N·m, and the paper's lumped model (controller.model: lumped, no
-# gravity) sags and crosses 47 ms early.
+# Model error: plan, robot and encoders (π is a whole number of counts of an even-count
+# encoder) are exactly mirror-symmetric, which keeps the wrench along ker A identically
+# zero, so that even the classical CTC would pass. Like any identified robot, the
+# controller's model is not exact here: joint 1's inertia is 5% high
+# (model_scale.inertia), which breaks the symmetry: the classical CTC then diverges at the
+# first crossing, the robust law tracks to 0.07 mm within ±2 N·m (peak 1.46 N·m, the limit
+# never clips), and the paper's lumped model (controller.model: lumped, no gravity) sags
+# and crosses 47 ms early.
 name: vertical_five_bar
 robot:
   base_joints: [[0.0, 0.0], [0.12, 0.0]]
