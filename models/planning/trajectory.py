@@ -217,7 +217,14 @@ class CrossingTrajectory:
                 f"inside the leg [0, {duration:.4g}] s")
         if not self.robot.is_reachable(point):
             _raise_unreachable(self.robot, point, f"{label} point")
-        locus_point = self.project_on_locus(point)
+        try:
+            locus_point = self.project_on_locus(point)
+        except ValueError as error:  # the Newton steps left the workspace
+            raise TrajectoryError(
+                f"{label}: point {point} is not near the Type 2 locus of the working mode "
+                f"{self.robot.working_mode} (det A = {self.robot.det_A(point):.3g} m² there; "
+                f"the search for the nearest locus point left the workspace: {error})"
+            ) from None
         distance = float(np.linalg.norm(locus_point - point))
         if distance > self.locus_tolerance:
             raise TrajectoryError(

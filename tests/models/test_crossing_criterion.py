@@ -177,3 +177,17 @@ def test_crossing_the_folded_branch_flips_the_assembly_mode_not_the_working_mode
         assert not clamped and np.linalg.norm(x_plus - x_minus) > 0.29
         chosen = VERTICAL.forward_geometry(q, VERTICAL.assembly_mode(x))
         np.testing.assert_allclose(chosen, x, atol=1e-12)
+
+
+def test_a_crossing_point_far_from_the_locus_is_refused_with_the_point():
+    """On the folded circle but outside the arc the working mode reaches: det A ≠ 0 there
+    and the nearest-point search leaves the workspace; the message names the given point."""
+    point = (0.135, 0.0611)
+    with pytest.raises(TrajectoryError, match=r"leg 1 crossing: point \[0\.135 +0\.0611\] is "
+                                              r"not near the Type 2 locus of the working mode "
+                                              r"\(1, -1\) \(det A = .* m² there"):
+        CrossingTrajectory(VERTICAL, [Leg(start=(0.11, 0.09), end=point, duration=1.0,
+                                          crossing=Crossing(point=point, time=0.5,
+                                                            half_window=0.02,
+                                                            velocity=(0.05, -0.05),
+                                                            acceleration=0.0))])
