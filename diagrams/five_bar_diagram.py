@@ -7,6 +7,8 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
 from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
+from blocks.crossing_supervisor import CrossingSupervisor
+from blocks.crossing_validator import CrossingValidator
 from blocks.five_bar_plant import FiveBarPlant
 from blocks.joint_encoder import JointEncoder
 from blocks.state_estimator import FiveBarStateEstimator
@@ -14,6 +16,7 @@ from blocks.trajectory_source import FiveBarTrajectorySource
 from diagrams.closed_loop import ClosedLoop, ClosedLoopRun, add_loggers, common_metrics
 from diagrams.multibody_five_bar import build_multibody_five_bar
 from diagrams.tvlqr import make_tvlqr_controller
+from diagrams.validation_metrics import crossing_validation_records, validation_failure
 from diagrams.visualization import add_closed_loop_visualizer
 from models.config.scenario import Scenario
 from models.config.sections import ScenarioSetup
@@ -38,6 +41,11 @@ LOGGED_SIGNALS = {
     "sigma": ("controller", "sigma"),
     "sigma_s": ("controller", "sigma_s"),
     "inverse_condition": ("controller", "inverse_condition"),
+    "crossing_validated": ("crossing_validator", "crossing_validated"),
+    "validated_assembly_mode": ("crossing_validator", "validated_assembly_mode"),
+    "validation_confidence": ("crossing_validator", "confidence"),
+    "validation_log_likelihood_ratio": ("crossing_validator", "log_likelihood_ratio"),
+    "supervisor_state": ("crossing_supervisor", "supervisor_state"),
 }
 
 _JOINTS = [("q11", "rad"), ("q21", "rad"), ("q11_dot", "rad/s"), ("q21_dot", "rad/s")]
@@ -63,6 +71,15 @@ LOG_COLUMNS = (
        ("demanded_tau21", "N*m", "demanded_actuation", 1),
        ("sigma", "1", "sigma", 0), ("sigma_s", "1", "sigma_s", 0),
        ("inverse_condition", "1", "inverse_condition", 0)]
+    # The crossing validator and the supervisor (sampled loops; the writers keep only
+    # the columns whose signal was logged).
+    + [("crossing_validated", "1", "crossing_validated", 0),
+       ("validated_assembly_mode", "1", "validated_assembly_mode", 0),
+       ("validation_confidence", "1", "validation_confidence", 0),
+       ("validation_log_likelihood_ratio", "1", "validation_log_likelihood_ratio", 0)]
+    + [(f"supervisor_{n}", u, "supervisor_state", i) for i, (n, u) in enumerate(
+        [("active", "1"), ("hold_time", "s"), ("hold_x", "m"), ("hold_y", "m"),
+         ("hold_mode", "1")])]
 )
 
 
@@ -113,8 +130,11 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
         controller = builder.AddNamedSystem(
             "controller", SingularityRobustComputedTorqueController(
                 law=setup.law, period=period, torque_limit=setup.controller.torque_limit))
+    supervisor = (_add_crossing_validation(builder, setup, encoder=encoder,
+                                           controller=controller)
+                  if period > 0.0 else None)
     connect_five_bar_loop(builder, source=source, plant=plant, encoder=encoder,
-                          estimator=estimator, controller=controller)
+                          estimator=estimator, controller=controller, supervisor=supervisor)
     loggers = add_loggers(builder, LOGGED_SIGNALS if log_signals else {},
                           log_period or setup.log_period)
     if visualize:
@@ -126,10 +146,39 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
                       meshcat=meshcat)
 
 
-def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, controller):
+def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controller):
+    """The crossing validator (``crossing_validator``: encoders and commanded torque only,
+    on the controller's model) and, when ``supervisor.reaction`` is not none, the
+    supervisor (``crossing_supervisor``) it drives; returns the supervisor or ``None``."""
+    trajectory, sensors = setup.trajectory, setup.sensors
+    crossings = list(getattr(trajectory, "crossings", []))
+    validator = builder.AddNamedSystem("crossing_validator", CrossingValidator(
+        model=setup.controller_model, windows=[c.window for c in crossings],
+        planned_modes=[trajectory.assembly_mode(c.window[1]) for c in crossings],
+        period=setup.period, counts_per_revolution=sensors.encoder_counts_per_revolution,
+        delay_samples=sensors.delay_samples))
+    builder.Connect(encoder.GetOutputPort("measured_joint_state"),
+                    validator.GetInputPort("measured_joint_state"))
+    builder.Connect(controller.GetOutputPort("actuation"), validator.GetInputPort("actuation"))
+    reaction = setup.scenario.supervisor.reaction
+    if reaction == "none":
+        return None
+    supervisor = builder.AddNamedSystem("crossing_supervisor", CrossingSupervisor(
+        robot=setup.robot, reaction=reaction, period=setup.period,
+        epsilon=setup.controller.epsilon))
+    for name in ("crossing_validated", "validated_assembly_mode"):
+        builder.Connect(validator.GetOutputPort(name), supervisor.GetInputPort(name))
+    return supervisor
+
+
+def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, controller,
+                          supervisor=None):
     """The wiring every five-bar-based loop shares, by port name: plant → encoder →
     estimator → controller → plant, with the references of ``source`` to the estimator
     (desired end-effector state) and the controller (desired joint state and acceleration).
+    A ``supervisor`` (:class:`blocks.crossing_supervisor.CrossingSupervisor`) sits between
+    the references and the end-effector estimate on one side and the controller on the
+    other (it also reads the measured joints).
     """
     connect = builder.Connect
     connect(plant.GetOutputPort("joint_state"), encoder.GetInputPort("joint_state"))
@@ -137,10 +186,20 @@ def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, control
             estimator.GetInputPort("measured_joint_state"))
     connect(source.GetOutputPort("desired_end_effector_state"),
             estimator.GetInputPort("desired_end_effector_state"))
-    for name in ("estimated_state", "estimated_end_effector_state"):
-        connect(estimator.GetOutputPort(name), controller.GetInputPort(name))
+    connect(estimator.GetOutputPort("estimated_state"), controller.GetInputPort("estimated_state"))
+    references = source if supervisor is None else supervisor
+    end_effector = estimator if supervisor is None else supervisor
+    if supervisor is not None:
+        connect(encoder.GetOutputPort("measured_joint_state"),
+                supervisor.GetInputPort("measured_joint_state"))
+        connect(estimator.GetOutputPort("estimated_end_effector_state"),
+                supervisor.GetInputPort("estimated_end_effector_state"))
+        for name in ("desired_state", "desired_acceleration"):
+            connect(source.GetOutputPort(name), supervisor.GetInputPort(name))
+    connect(end_effector.GetOutputPort("estimated_end_effector_state"),
+            controller.GetInputPort("estimated_end_effector_state"))
     for name in ("desired_state", "desired_acceleration"):
-        connect(source.GetOutputPort(name), controller.GetInputPort(name))
+        connect(references.GetOutputPort(name), controller.GetInputPort(name))
     connect(controller.GetOutputPort("actuation"), plant.GetInputPort("actuation"))
 
 
@@ -171,7 +230,15 @@ def five_bar_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> 
     duration = trajectory.duration
     final_target = trajectory.position(run.simulated_time if np.isinf(duration) else duration)
     inverse_condition = log["inverse_condition"][:, 0]
-    return common_metrics(
+    metrics = common_metrics(
         closed_loop, log, run, crossing_signal=det_a, planned_crossings=planned,
         leg_ends=leg_ends, final_target=final_target, friction_model=setup.controller_model,
         clear_of_singularity=np.isfinite(inverse_condition) & (inverse_condition > 0.02))
+    records = crossing_validation_records(trajectory, log)
+    metrics["crossing_validation"] = records
+    not_validated = validation_failure(records, log)
+    if not_validated is not None:
+        metrics["success"] = False
+        metrics["failure"] = (not_validated if metrics["failure"] is None
+                              else f"{not_validated}; {metrics['failure']}")
+    return metrics

@@ -45,6 +45,7 @@ from models.control.tvlqr import (
     SOLVERS,
     LqrWeights,
 )
+from models.estimation.crossing_validation import SUPERVISOR_REACTIONS
 from models.estimation.forward_geometry import KERNEL_VELOCITY_SOURCES
 from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import Crossing, CrossingTrajectory, Leg, paper_legs
@@ -299,6 +300,18 @@ class EstimatorConfig:
 
 
 @dataclass
+class SupervisorConfig:
+    """What the closed loop does when the crossing validator
+    (:class:`blocks.crossing_validator.CrossingValidator`, from encoders and the commanded
+    torque only) finds that a planned crossing did not happen: ``reaction`` none (keep
+    tracking the plan: the loop without a supervisor, exactly) or hold (hold the
+    end-effector where it was when the failure was detected, in the actual assembly mode;
+    :class:`blocks.crossing_supervisor.CrossingSupervisor`)."""
+
+    reaction: str = "none"
+
+
+@dataclass
 class SimulationConfig(SimulationSection):
     """The five-bar's simulation (:class:`models.config.sections.SimulationSection`) and
     its plant: ``plant`` analytic (end-effector coordinates, :class:`FiveBarPlant`) or
@@ -351,6 +364,7 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     visualization: VisualizationSection = field(default_factory=VisualizationSection)
 
@@ -372,6 +386,10 @@ class Scenario:
         check_choice("estimator.kernel_velocity", e.kernel_velocity, KERNEL_VELOCITY_SOURCES)
         check_nonnegative("estimator.ambiguity_distance", e.ambiguity_distance, "m")
         check_positive("estimator.max_anchor_age", e.max_anchor_age, "s")
+        check_choice("supervisor.reaction", self.supervisor.reaction, SUPERVISOR_REACTIONS)
+        if self.supervisor.reaction != "none" and c.period == 0.0:
+            raise ScenarioError("supervisor.reaction = 'hold' needs a sampled controller "
+                                "(controller.period > 0): the crossing validator samples")
         self.simulation.check()
         self.simulation.check_cost(c.period)
 

@@ -1,0 +1,69 @@
+"""Per-crossing records of the crossing validator, from a run's logs (``metrics.json``).
+
+The loop decides from encoders and the commanded torque only
+(:class:`blocks.crossing_validator.CrossingValidator`); the plant's true assembly mode
+enters here, in the records, to be compared, never in the loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def crossing_validation_records(trajectory, log: dict) -> list[dict]:
+    """One record per planned crossing: ``crossing`` (index), ``window_s``,
+    ``planned_mode`` (after the window), ``validated_mode`` (the validator's decision,
+    None if it took none before the next window ended or the run stopped),
+    ``true_mode`` (the plant's ``sign det A`` at the decision), ``kinematic_mode`` (the
+    estimator's branch then), ``confidence``, ``detection_time_s``, ``latency_s`` (after
+    the window's end) and ``validated`` (the validated mode is the planned one)."""
+    if "crossing_validated" not in log or not len(log["t"]):
+        return []
+    t = log["t"]
+    verdict = log["crossing_validated"][:, 0]
+    confidence = log["validation_confidence"][:, 0]
+    step = t[1] - t[0] if len(t) > 1 else 0.0
+    crossings = list(getattr(trajectory, "crossings", []))
+    records = []
+    for k, crossing in enumerate(crossings):
+        start, end = crossing.window
+        planned = int(trajectory.assembly_mode(end))
+        limit = crossings[k + 1].window[1] if k + 1 < len(crossings) else np.inf
+        # The log samples the validator's state before that tick's update: a decision
+        # taken at the tick t shows in the sample of t + T, whose time is reported.
+        after = t > end + 0.5 * step
+        candidates = np.nonzero(after & (t < limit + 0.5 * step) & (verdict != 0))[0]
+        record = {"crossing": k, "window_s": [float(start), float(end)],
+                  "planned_mode": planned, "validated_mode": None, "true_mode": None,
+                  "kinematic_mode": None, "confidence": None, "detection_time_s": None,
+                  "latency_s": None, "validated": None}
+        if candidates.size:
+            i = int(candidates[0])
+            record.update(
+                validated_mode=planned if verdict[i] > 0 else -planned,
+                true_mode=int(log["assembly_mode"][i, 0]),
+                kinematic_mode=int(log["estimated_assembly_mode"][i, 0]),
+                confidence=float(confidence[i]), detection_time_s=float(t[i]),
+                latency_s=float(t[i] - end), validated=bool(verdict[i] > 0))
+        records.append(record)
+    return records
+
+
+def validation_failure(records: list[dict], log: dict) -> str | None:
+    """The text of the first crossing found failed, with the supervisor's reaction (None
+    when every decided crossing was validated)."""
+    for record in records:
+        if record["validated"] is False:
+            text = (f"crossing {record['crossing'] + 1} not validated at t = "
+                    f"{record['detection_time_s']:.4f} s ({record['latency_s'] * 1e3:.0f} ms "
+                    f"after its window): the joints say assembly mode "
+                    f"{record['validated_mode']:+d}, planned {record['planned_mode']:+d} "
+                    f"(confidence {record['confidence']:.4f})")
+            state = log.get("supervisor_state")
+            if state is not None and len(state) and state[-1, 0] > 0.5:
+                text += (f"; supervisor held the end-effector at ({state[-1, 2]:.4f}, "
+                         f"{state[-1, 3]:.4f}) m from t = {state[-1, 1]:.4f} s")
+            else:
+                text += "; no reaction (supervisor.reaction = none): the plan was tracked"
+            return text
+    return None

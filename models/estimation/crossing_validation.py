@@ -1,0 +1,451 @@
+"""Validate a Type 2 crossing from proprioception only: encoders and the commanded torque.
+
+The two forward-geometry branches ``x₊(q)``, ``x₋(q)`` of the same joint angles are two
+joint-space dynamic models of the same joints: the end-effector's mass (and, on the
+general robot, the distal links') sits at mirrored points, so under the torque the
+controller actually commanded the two branches predict different joint accelerations
+
+    a_h = −B_h⁻¹(A_h ẍ_h + b_h),   ẍ_h = FD(x_h, ẋ_h, τ),   ẋ_h = −A_h⁻¹B_h q̇           (1)
+
+(``FD`` the robot's forward dynamics, :meth:`FiveBar.forward_dynamics`, including its
+friction; ``b_h`` the bias of ``A ẍ + B q̈ + b = 0``). ``a_h`` is affine in ``τ``: its
+Jacobian is the branch's joint-space inverse mass ``M_h⁻¹`` (for the paper's robot
+``M_h = Z + m K_hᵀK_h``, ``K_h = −A_h⁻¹B_h``; :func:`point_mass_joint_acceleration` is that
+closed form, a second route the tests compare). The measured joints obey one of them. The
+prediction does not use the estimator's branch choice: it is a cue independent of the
+kinematic guess.
+
+Statistic. Encoders give quantized angles ``q_k`` (step ``δ = 2π/counts``) every ``T``.
+A second difference of positions over a span of ``N`` samples needs no velocity and is
+linear in the accelerations on the intervals ``[t_i, t_{i+1}]`` (constant per interval):
+
+    Δ²q_k = q_k − 2 q_{k−N} + q_{k−2N} = T² Σ_{i=k−2N}^{k−1} w_i a_i,
+    w_i = i − (k − 2N) + ½ (first half),  w_i = k − i − ½ (second half),  Σ w_i = N²   (2)
+
+The residual of branch ``h`` on one block of ``2N`` intervals is
+``r_h = Δ²q − T² Σ w_i a_{h,i}`` (per joint), with variance ``R_h``: the quantization of
+three independent angles, ``(1 + 4 + 1) δ²/12 = δ²/2``, plus the model's uncertainty on
+``a_h`` other than friction scale (fully correlated over the block):
+
+    R_h = δ²/2 + (T² Σ w_i σ_{a,h,i})²,   σ_{a,h} = |M_h⁻¹| σ_τ + ρ_M |a_h|               (3)
+
+with ``σ_τ,j = f_c,j sech²(q̇_j/v) min(1, σ_v/v)`` (the friction's sensitivity to the
+backward-difference velocity noise ``σ_v = δ/T`` near a velocity reversal), ``ρ_M`` the
+relative inertia error and ``|M⁻¹|`` taken row-wise.
+
+Friction, the model's largest error, is not noise but a *nuisance parameter* common to
+all blocks: the true friction is ``(1 + β_j) f_j(q̇)`` per joint with an unknown relative
+error ``β ~ 𝒩(0, ρ_f² I)``, so ``r_h = G_h β + e`` with ``G_h = −T² Σ w_i M_{h,i}⁻¹
+diag(f_i)``. Integrating ``β`` out (a Gaussian mixture likelihood, exact for this
+model) gives, after ``n`` blocks,
+
+    ln p(r | h) = −½ Σ_b (r_bᵀR_b⁻¹r_b + ln|2πR_b|) + ½ ηᵀΛ⁻¹η − ½ ln|ρ_f² Λ|,
+    Λ = I/ρ_f² + Σ_b G_bᵀR_b⁻¹G_b,   η = Σ_b G_bᵀR_b⁻¹r_b                                  (4)
+
+so a friction error that shifts every block the same way is learned rather than mistaken
+for the other branch (this, not more data, is what the crossings after a slow approach
+lacked: there the end-effector's inertial torques are a few hundredths of N·m, the size
+of a 20 % friction error).
+
+Sequential probability ratio test (Wald). ``Λ_n = ln p(r | +) − ln p(r | −)`` is the
+log-likelihood ratio of the blocks since the last restart; its increments are clipped to
+``±ℓ_max`` (default half the threshold, so no single block, a model outlier, decides). The
+decision is ``+1`` when ``Λ ≥ ln((1 − β)/α)``, ``−1`` when ``Λ ≤ −ln((1 − β)/α)``
+(symmetric errors ``α = β``); until then undecided. The confidence of the current leader
+is the posterior with equal priors, ``1/(1 + e^{−|Λ|})``.
+
+Near the Type 2 locus ``ẋ = K_h q̇`` (and so ``a_h``) is not observable and both branches
+coincide: a sample with ``1/κ(A) < inverse_condition_gate`` drops the current block and
+restarts ``Λ`` (the mode can change there). A decision therefore always rests on motion
+after the robot's last visit of the locus.
+
+The kinematic cue, a bounded prior. Where the robot entered that region (time ``t_in``)
+its branch was the last decided mode, its position ``x_in`` and velocity ``v_in`` (a
+difference over ``velocity_baseline`` samples on that branch) are known from the joints.
+Where it leaves (``t_out``, ``Δt = t_out − t_in``) continuity predicts
+``p = x_in + Δt v_in`` within ``σ_k = ½ a_max Δt² + σ_0`` for any motion whose
+acceleration stays below ``a_max``; the two branches' positions ``x_±(q_out)`` give
+
+    Λ_k = (|p − x₋|² − |p − x₊|²) / (2 σ_k²),   Λ ← clip(Λ_k, ±ℓ_k)                      (5)
+
+and ``Λ = Λ_dyn + Λ_k*`` with ``Λ_k*`` the clipped cue of largest magnitude since the
+robot left (the branches separate as it moves away, while ``σ_k`` grows). ``ℓ_k``
+(default half the threshold) is below the threshold, so the kinematic cue never decides
+alone: the dynamic cue must agree with at
+least ``threshold − ℓ_k``, and overrules a wrong kinematic cue with ``threshold + ℓ_k``.
+A robot that stalls in the ambiguous region (``Δt`` long) gets ``σ_k`` large and a cue
+near 0. This is what the crossings after a slow approach needed: there the dynamic
+contrast builds slowly (the end-effector's inertial torques are small), while the
+branches have long separated beyond the encoder resolution.
+
+Plain Python/numpy on floats; :class:`CrossingModeTest` is the per-sample state machine
+the block :class:`blocks.crossing_validator.CrossingValidator` wraps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from models.mechanisms.five_bar import FiveBar, Type1SingularityError
+
+#: What the closed loop does when a planned crossing is not validated (scenario key
+#: ``supervisor.reaction``): ``none`` keep tracking the plan (the loop without a
+#: supervisor), ``hold`` hold the end-effector where it is, in the validated mode.
+SUPERVISOR_REACTIONS = ("none", "hold")
+#: How the test treats the friction model's error (:class:`ValidationSettings`).
+FRICTION_TREATMENTS = ("nuisance", "noise")
+
+
+def wald_threshold(alpha: float, beta: float | None = None) -> float:
+    """``ln((1 − β)/α)``: the upper SPRT threshold for error probabilities α (wrong +),
+    β (wrong −); β defaults to α (then the lower threshold is its negative)."""
+    beta = alpha if beta is None else beta
+    if not (0.0 < alpha < 0.5 and 0.0 < beta < 0.5):
+        raise ValueError(f"error probabilities must lie in (0, 0.5), got α = {alpha}, β = {beta}")
+    return math.log((1.0 - beta) / alpha)
+
+
+@dataclass(frozen=True)
+class BranchPrediction:
+    """What branch ``h`` predicts at one sample: ``acceleration`` ``a_h`` [rad/s²] (2,),
+    ``inverse_mass`` ``M_h⁻¹ = ∂a_h/∂τ`` [1/(kg·m²)] (2, 2) and ``friction`` ``f(q̇)``
+    [N·m] (2,) (both ``None`` near the locus), ``inverse_condition`` ``1/κ(A_h)``,
+    ``position`` ``x_h`` [m]."""
+
+    acceleration: np.ndarray | None
+    inverse_mass: np.ndarray | None
+    friction: np.ndarray | None
+    inverse_condition: float
+    position: np.ndarray
+
+
+def _inverse_condition(model: FiveBar, x, q) -> float:
+    r1x, r1y, r2x, r2y, _, _ = model.arm_terms(x, q)
+    singular = np.linalg.svd(np.array([[r1x, r1y], [r2x, r2y]]), compute_uv=False)
+    return float(singular[1] / singular[0])
+
+
+def branch_acceleration(model: FiveBar, x, q, q_dot, tau) -> np.ndarray:
+    """``a_h`` of eq. (1) at the branch point ``x`` (end-effector route)."""
+    x_dot = model.end_effector_velocity(x, q, q_dot)
+    x_ddot = model.forward_dynamics(x, x_dot, tau)
+    return model.joint_acceleration(x, q, x_dot, q_dot, x_ddot)
+
+
+def branch_prediction(model: FiveBar, q, q_dot, tau, mode: int, *,
+                      min_inverse_condition: float = 1e-6) -> BranchPrediction | None:
+    """Eq. (1) on branch ``mode`` (±1). ``None`` when the forward geometry is undefined
+    (coincident elbows) or at a Type 1 singularity; ``acceleration`` ``None`` when
+    ``1/κ(A) < min_inverse_condition`` (at the locus ``K_h`` is undefined)."""
+    q = np.asarray(q, float)
+    try:
+        x = model.forward_geometry(q, mode)
+        inverse_condition = _inverse_condition(model, x, q)
+        if inverse_condition < min_inverse_condition:
+            return BranchPrediction(None, None, None, inverse_condition, np.asarray(x, float))
+        tau = np.asarray(tau, float)
+        a = branch_acceleration(model, x, q, q_dot, tau)
+        inverse_mass = np.column_stack(
+            [branch_acceleration(model, x, q, q_dot, tau + unit) - a for unit in np.eye(2)])
+    except (ValueError, Type1SingularityError):
+        return None
+    return BranchPrediction(a, inverse_mass, model.friction_torque(q_dot), inverse_condition,
+                            np.asarray(x, float))
+
+
+def point_mass_joint_acceleration(model: FiveBar, q, q_dot, tau, mode: int) -> np.ndarray:
+    """The paper's robot's joint-space form of eq. (1), a second route:
+    ``(Z + m KᵀK) q̈ = τ − f(q̇) + m Kᵀ A⁻¹ b`` with ``K = −A⁻¹B``, ``ẋ = K q̇``: the
+    loop closure gives ``ẍ = K q̈ − A⁻¹b`` and the virtual work of ``τ`` on the joints is
+    ``τ − f = Z q̈ + Kᵀ m ẍ``. Only for point-mass models (``model.is_point_mass_model``)."""
+    if not model.is_point_mass_model:
+        raise ValueError("the joint-space closed form needs the paper's point-mass model")
+    x = model.forward_geometry(q, mode)
+    a_mat, b_mat = model.kinematic_matrices(x, q)
+    a_inv = np.linalg.inv(a_mat)
+    k = -a_inv @ b_mat
+    x_dot = k @ np.asarray(q_dot, float)
+    b = model.acceleration_bias(x, q, x_dot, q_dot)
+    m = model.end_effector_mass
+    mass = np.diag(model.proximal_inertias) + m * k.T @ k
+    rhs = np.asarray(tau, float) - model.friction_torque(q_dot) + m * k.T @ (a_inv @ b)
+    return np.linalg.solve(mass, rhs)
+
+
+def second_difference_weights(span: int) -> np.ndarray:
+    """``w_i`` of eq. (2) for the ``2·span`` intervals of one block, oldest first."""
+    n = int(span)
+    first = np.arange(n) + 0.5
+    return np.concatenate([first, first[::-1]])
+
+
+@dataclass(frozen=True)
+class ValidationSettings:
+    """Parameters of the test (module docstring).
+
+    ``period`` T [s]; ``counts_per_revolution`` (0 = ideal encoder); ``span`` N [samples];
+    ``alpha`` the symmetric SPRT error probability; ``block_llr_limit`` ℓ_max as a fraction
+    of the threshold; ``inertia_error`` ρ_M, ``friction_error`` ρ_f (relative, the prior
+    standard deviation of the friction nuisance β); ``inverse_condition_gate`` the 1/κ
+    below which evidence is dropped (and Λ restarts); ``min_angle_noise`` [rad] the floor
+    of the angle noise for ideal encoders; ``friction_treatment``: ``nuisance`` (eq. 4,
+    the default) or ``noise`` (the first version's test: the friction error
+    ``ρ_f |M⁻¹| |f|`` added to ``σ_a`` block by block as if independent, no nuisance; kept
+    to show why it was slow); ``kinematic_llr_limit`` ℓ_k as a fraction of the threshold
+    (0 switches the kinematic cue off), ``max_acceleration`` a_max [m/s²],
+    ``position_noise`` σ_0 [m] and ``velocity_baseline`` [samples] of the kinematic cue
+    (eq. 5).
+    """
+
+    period: float = 0.001
+    counts_per_revolution: int = 0
+    span: int = 5
+    alpha: float = 1e-4
+    block_llr_limit: float = 0.5
+    inertia_error: float = 0.1
+    friction_error: float = 0.2
+    inverse_condition_gate: float = 0.03
+    min_angle_noise: float = 1e-6
+    friction_treatment: str = "nuisance"
+    kinematic_llr_limit: float = 0.5
+    max_acceleration: float = 5.0
+    position_noise: float = 5e-4
+    velocity_baseline: int = 5
+
+    def __post_init__(self):
+        if self.friction_treatment not in FRICTION_TREATMENTS:
+            raise ValueError(f"friction_treatment = {self.friction_treatment!r} is not one of "
+                             f"{FRICTION_TREATMENTS}")
+        if not self.period > 0.0:
+            raise ValueError(f"period must be > 0 s, got {self.period}")
+        if not (isinstance(self.span, int) and self.span >= 1):
+            raise ValueError(f"span must be an integer ≥ 1, got {self.span!r}")
+        wald_threshold(self.alpha)
+        for name in ("inertia_error", "friction_error", "min_angle_noise"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not 0.0 <= self.kinematic_llr_limit < 1.0:
+            raise ValueError(f"kinematic_llr_limit must be in [0, 1), got "
+                             f"{self.kinematic_llr_limit}")
+        if not 0.0 < self.block_llr_limit <= 1.0:
+            raise ValueError(f"block_llr_limit must be in (0, 1], got {self.block_llr_limit}")
+
+    @property
+    def threshold(self) -> float:
+        return wald_threshold(self.alpha)
+
+    @property
+    def angle_step(self) -> float:
+        counts = self.counts_per_revolution
+        return 0.0 if counts == 0 else 2.0 * math.pi / counts
+
+
+@dataclass
+class _Evidence:
+    """The sufficient statistics of eq. (4) for one branch."""
+
+    quadratic: float = 0.0              # Σ rᵀR⁻¹r + ln|2πR|
+    information: np.ndarray = None      # Λ − I/ρ_f²
+    score: np.ndarray = None            # η
+
+    def __post_init__(self):
+        self.information = np.zeros((2, 2)) if self.information is None else self.information
+        self.score = np.zeros(2) if self.score is None else self.score
+
+    def add(self, residual, variance, sensitivity):
+        self.quadratic += float(np.sum(residual**2 / variance + np.log(2.0 * math.pi * variance)))
+        weighted = sensitivity.T / variance       # Gᵀ R⁻¹ (R diagonal)
+        self.information = self.information + weighted @ sensitivity
+        self.score = self.score + weighted @ residual
+
+    def log_likelihood(self, prior_std: float) -> float:
+        precision = self.information + np.eye(2) / prior_std**2
+        _, logdet = np.linalg.slogdet(precision * prior_std**2)
+        return float(-0.5 * self.quadratic
+                     + 0.5 * self.score @ np.linalg.solve(precision, self.score)
+                     - 0.5 * logdet)
+
+
+@dataclass
+class CrossingModeTest:
+    """Sequential test of the assembly mode from ``(q_k, q̇_k, τ_k)`` samples.
+
+    Feed :meth:`update` once per period with the measured joint state at ``t_k`` and the
+    torque applied on ``[t_k, t_{k+1}]`` (the block aligns torque and a delayed encoder).
+    ``llr`` is Λ (module docstring); :attr:`decision` ±1 once a threshold is crossed (0
+    before); ``blocks`` the number of blocks accumulated since the last restart.
+    """
+
+    model: FiveBar
+    settings: ValidationSettings = field(default_factory=ValidationSettings)
+    llr: float = 0.0
+    blocks: int = 0
+    restarts: int = 0
+    last_contribution: float = 0.0
+    initial_mode: int = 1
+    dynamic_llr: float = 0.0
+    kinematic_llr_term: float = 0.0
+    _raw_llr: float = 0.0
+    _samples: int = 0
+    _mode_before: int = 0
+    _entry: tuple | None = None
+    _inside: bool = False
+    _history: list = field(default_factory=list)
+    _positions: list = field(default_factory=list)
+    _predicted: dict = field(default_factory=lambda: {1: [], -1: []})
+    _evidence: dict = field(default_factory=lambda: {1: _Evidence(), -1: _Evidence()})
+
+    def copy(self) -> CrossingModeTest:
+        """An independent copy (the block keeps one per context state)."""
+        clone = CrossingModeTest(model=self.model, settings=self.settings, llr=self.llr,
+                                 blocks=self.blocks, restarts=self.restarts,
+                                 last_contribution=self.last_contribution,
+                                 initial_mode=self.initial_mode,
+                                 dynamic_llr=self.dynamic_llr,
+                                 kinematic_llr_term=self.kinematic_llr_term,
+                                 _raw_llr=self._raw_llr,
+                                 _samples=self._samples, _mode_before=self._mode_before,
+                                 _entry=self._entry, _inside=self._inside)
+        clone._history = list(self._history)
+        clone._positions = list(self._positions)
+        clone._predicted = {h: list(v) for h, v in self._predicted.items()}
+        clone._evidence = {h: _Evidence(e.quadratic, e.information.copy(), e.score.copy())
+                           for h, e in self._evidence.items()}
+        return clone
+
+    @property
+    def decision(self) -> int:
+        threshold = self.settings.threshold
+        return 1 if self.llr >= threshold else (-1 if self.llr <= -threshold else 0)
+
+    @property
+    def leader(self) -> int:
+        return 1 if self.llr >= 0.0 else -1
+
+    @property
+    def confidence(self) -> float:
+        """Posterior probability of :attr:`leader` with equal priors."""
+        return 1.0 / (1.0 + math.exp(-min(abs(self.llr), 700.0)))
+
+    def velocity_noise_torque(self, q_dot) -> np.ndarray:
+        """``σ_τ`` of eq. (3) [N·m]: the friction's sensitivity to velocity noise."""
+        s = self.settings
+        v = self.model.friction_smoothing_velocity
+        sigma_v = s.angle_step / s.period if s.angle_step > 0.0 else 0.0
+        sensitivity = min(1.0, sigma_v / v)
+        return np.array([self.model.coulomb_friction[j] * sensitivity
+                         / math.cosh(min(q_dot[j] / v, 350.0)) ** 2 for j in range(2)])
+
+    def kinematic_llr(self, q) -> float:
+        """``Λ_k`` of eq. (5) at the joints ``q`` where the robot leaves the ambiguous
+        region (0 without an entry state), unclipped."""
+        if self._entry is None:
+            return 0.0
+        s = self.settings
+        t_in, x_in, v_in = self._entry
+        elapsed = self._samples * s.period - t_in
+        prediction = x_in + elapsed * v_in
+        sigma = 0.5 * s.max_acceleration * elapsed**2 + s.position_noise
+        try:
+            x_plus, x_minus, _ = self.model.forward_geometry_branches(q)
+        except ValueError:
+            return 0.0
+        return float((np.sum((prediction - x_minus) ** 2) - np.sum((prediction - x_plus) ** 2))
+                     / (2.0 * sigma**2))
+
+    def _enter(self):
+        """Remember where (and on which branch) the robot entered the ambiguous region."""
+        if self.decision != 0:
+            self._mode_before = self.decision
+        elif self._mode_before == 0:
+            self._mode_before = self.initial_mode
+        s = self.settings
+        if len(self._history) <= s.velocity_baseline:
+            self._entry = None
+            return
+        try:
+            newest = self.model.forward_geometry(self._history[-1], self._mode_before)
+            oldest = self.model.forward_geometry(self._history[0], self._mode_before)
+        except ValueError:
+            self._entry = None
+            return
+        baseline = (len(self._history) - 1) * s.period
+        self._entry = ((self._samples - 1) * s.period, newest, (newest - oldest) / baseline)
+
+    def restart(self):
+        """Drop the evidence (the robot is at the locus: the mode may change)."""
+        if not self._inside:
+            self._enter()
+            self._inside = True
+        self.llr, self._raw_llr, self.blocks = 0.0, 0.0, 0
+        self.dynamic_llr = self.kinematic_llr_term = 0.0
+        self.restarts += 1
+        self._positions = []
+        self._predicted = {1: [], -1: []}
+        self._evidence = {1: _Evidence(), -1: _Evidence()}
+
+    def update(self, q, q_dot, tau) -> int:
+        """One sample; returns :attr:`decision` after it."""
+        s = self.settings
+        q = np.asarray(q, float)
+        q_dot = np.asarray(q_dot, float)
+        predictions = {h: branch_prediction(self.model, q, q_dot, tau, h,
+                                            min_inverse_condition=s.inverse_condition_gate)
+                       for h in (1, -1)}
+        self._samples += 1
+        if any(p is None or p.acceleration is None for p in predictions.values()):
+            self.restart()
+            self._history = []
+            return 0
+        self._inside = False
+        if self._entry is not None and s.kinematic_llr_limit > 0.0:
+            # The kinematic cue (eq. 5): its strongest value since the robot left.
+            limit = s.kinematic_llr_limit * s.threshold
+            cue = min(max(self.kinematic_llr(q), -limit), limit)
+            if abs(cue) > abs(self.kinematic_llr_term):
+                self.kinematic_llr_term = cue
+            self.llr = self.dynamic_llr + self.kinematic_llr_term
+        self._history = (self._history + [q])[-(s.velocity_baseline + 1):]
+        self._positions.append(q)
+        sigma_tau = self.velocity_noise_torque(q_dot)
+        nuisance = s.friction_treatment == "nuisance"
+        for h, p in predictions.items():
+            spread = (np.sqrt((p.inverse_mass**2) @ (sigma_tau**2))
+                      + s.inertia_error * np.abs(p.acceleration))
+            friction_effect = p.inverse_mass * p.friction          # M⁻¹ diag(f)
+            if not nuisance:
+                spread = spread + s.friction_error * np.abs(friction_effect).sum(axis=1)
+                friction_effect = np.zeros((2, 2))
+            self._predicted[h].append((p.acceleration, spread, friction_effect))
+        if len(self._positions) < 2 * s.span + 1:
+            return self.decision
+        # Block complete: positions q_{k−2N}..q_k (2N+1), predictions a_{k−2N}..a_{k−1}
+        # (the newest sample's prediction, a_k, opens the next block).
+        positions = self._positions
+        measured = positions[-1] - 2.0 * positions[s.span] + positions[0]
+        weights = second_difference_weights(s.span) * s.period**2
+        quantization = max(s.angle_step**2 / 2.0, s.min_angle_noise**2)
+        for h in (1, -1):
+            block = self._predicted[h][:2 * s.span]
+            accelerations = np.array([a for a, _, _ in block])
+            spreads = np.array([spread for _, spread, _ in block])
+            sensitivity = -np.tensordot(weights, np.array([g for _, _, g in block]), axes=1)
+            residual = measured - weights @ accelerations
+            variance = quantization + (weights @ spreads) ** 2
+            self._evidence[h].add(residual, variance, sensitivity)
+        raw = (self._evidence[1].log_likelihood(s.friction_error)
+               - self._evidence[-1].log_likelihood(s.friction_error))
+        contribution = raw - self._raw_llr
+        self._raw_llr = raw
+        limit = s.block_llr_limit * s.threshold
+        self.last_contribution = contribution
+        self.dynamic_llr += min(max(contribution, -limit), limit)
+        self.llr = self.dynamic_llr + self.kinematic_llr_term
+        self.blocks += 1
+        # The next block starts at the last position of this one.
+        self._positions = self._positions[-1:]
+        self._predicted = {h: v[2 * s.span:] for h, v in self._predicted.items()}
+        return self.decision
