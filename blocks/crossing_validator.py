@@ -68,13 +68,15 @@ class CrossingValidator(LeafSystem):
     come from the discrete state (no direct feedthrough).
 
     ``windows``: the planned crossing windows ``[(t_start, t_end), ...]`` [s];
-    ``planned_modes``: the planned assembly mode after each. Float only (the state is a
+    ``planned_modes``: the planned assembly mode after each; ``initial_assembly_mode``
+    the mode the robot starts in (the kinematic cue's branch before its first visit of
+    the locus). Float only (the state is a
     Python object; the test branches on values).
     """
 
     def __init__(self, *, model: FiveBar, windows, planned_modes, period: float = 0.001,
                  counts_per_revolution: int = 0, delay_samples: int = 0,
-                 settings: ValidationSettings | None = None):
+                 initial_assembly_mode: int = 1, settings: ValidationSettings | None = None):
         LeafSystem.__init__(self)
         self.model = model
         self.windows = [tuple(float(v) for v in w) for w in windows]
@@ -88,6 +90,7 @@ class CrossingValidator(LeafSystem):
         if not self.period > 0.0:
             raise ValueError(f"the crossing validator needs a sampling period > 0 s, got {period}")
         self.delay_samples = int(delay_samples)
+        self.initial_assembly_mode = int(initial_assembly_mode)
         if self.delay_samples < 0:
             raise ValueError(f"delay_samples = {delay_samples} must be ≥ 0")
         self.settings = settings or ValidationSettings(
@@ -105,7 +108,8 @@ class CrossingValidator(LeafSystem):
                 prerequisites_of_calc={self.xd_ticket()})
 
     def _fresh(self) -> _Memory:
-        return _Memory(CrossingModeTest(model=self.model, settings=self.settings))
+        return _Memory(CrossingModeTest(model=self.model, settings=self.settings,
+                                        initial_mode=self.initial_assembly_mode))
 
     def _update(self, context, state):
         memory = context.get_abstract_state(int(self._memory)).get_value().copy()

@@ -156,7 +156,8 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
         model=setup.controller_model, windows=[c.window for c in crossings],
         planned_modes=[trajectory.assembly_mode(c.window[1]) for c in crossings],
         period=setup.period, counts_per_revolution=sensors.encoder_counts_per_revolution,
-        delay_samples=sensors.delay_samples))
+        delay_samples=sensors.delay_samples,
+        initial_assembly_mode=trajectory.initial_assembly_mode))
     builder.Connect(encoder.GetOutputPort("measured_joint_state"),
                     validator.GetInputPort("measured_joint_state"))
     builder.Connect(controller.GetOutputPort("actuation"), validator.GetInputPort("actuation"))

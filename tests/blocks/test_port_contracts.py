@@ -8,6 +8,8 @@ import pytest
 
 from blocks.actuator_friction import FiveBarActuatorFriction
 from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
+from blocks.crossing_supervisor import CrossingSupervisor
+from blocks.crossing_validator import CrossingValidator
 from blocks.five_bar_plant import FiveBarPlant
 from blocks.joint_encoder import JointEncoder
 from blocks.slot_state_estimator import SlotStateEstimator
@@ -106,6 +108,9 @@ def _visual_positions():
 
 
 FLOAT_ONLY_BLOCKS = {
+    "crossing_validator": lambda: CrossingValidator(model=ROBOT, windows=[(0.25, 0.45)],
+                                                    planned_modes=[-1], delay_samples=1),
+    "crossing_supervisor": lambda: CrossingSupervisor(robot=ROBOT, reaction="hold"),
     "actuator_friction": lambda: FiveBarActuatorFriction(robot=ROBOT),
     "multibody_outputs": _multibody_outputs,
     "visual_positions": _visual_positions,
@@ -152,6 +157,19 @@ def test_docstring_ports_equal_declared_ports(name):
 @pytest.mark.parametrize("name, input_name, output_name, expected", FEEDTHROUGH)
 def test_direct_feedthrough_as_documented(name, input_name, output_name, expected):
     system = BLOCKS[name]()
+    assert system.HasDirectFeedthrough(system.GetInputPort(input_name).get_index(),
+                                       system.GetOutputPort(output_name).get_index()) is expected
+
+
+@pytest.mark.parametrize("name, input_name, output_name, expected", [
+    ("crossing_validator", "measured_joint_state", "validated_assembly_mode", False),
+    ("crossing_validator", "actuation", "crossing_validated", False),
+    ("crossing_validator", "actuation", "log_likelihood_ratio", False),
+    ("crossing_supervisor", "desired_state", "desired_state", True),
+    ("crossing_supervisor", "crossing_validated", "supervisor_state", False),
+])
+def test_float_only_feedthrough_as_documented(name, input_name, output_name, expected):
+    system = FLOAT_ONLY_BLOCKS[name]()
     assert system.HasDirectFeedthrough(system.GetInputPort(input_name).get_index(),
                                        system.GetOutputPort(output_name).get_index()) is expected
 
