@@ -76,8 +76,12 @@ def run_campaign(path, *, runs: int | None = None, workers: int = 2) -> list[dic
 
 
 def crossed_as_planned(row: dict) -> bool:
-    """The plant's ``det A`` changed sign as often as planned (the truth, for scoring)."""
-    return row.get("crossings") == len(row.get("planned_crossing_times", []))
+    """The plant's ``det A`` changed sign as planned, each crossing inside its window
+    (the truth, for scoring; the criterion of ``success``)."""
+    times, planned = row.get("crossing_times", []), row.get("planned_crossing_times", [])
+    windows = [record["window_s"] for record in row.get("crossing_validation", [])]
+    return len(times) == len(planned) == len(windows) and all(
+        start <= t <= end for t, (start, end) in zip(times, windows, strict=True))
 
 
 def summarize(rows: list[dict]) -> dict:
