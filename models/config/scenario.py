@@ -46,6 +46,7 @@ from models.control.tvlqr import (
     SOLVERS,
     LqrWeights,
 )
+from models.estimation.crossing_validation import SUPERVISOR_REACTIONS
 from models.estimation.forward_geometry import KERNEL_VELOCITY_SOURCES
 from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import Crossing, CrossingTrajectory, Leg, paper_legs
@@ -306,6 +307,21 @@ class EstimatorConfig:
 
 
 @dataclass
+class SupervisorConfig:
+    """What the closed loop does when the crossing validator
+    (:class:`blocks.crossing_validator.CrossingValidator`, from encoders and the commanded
+    torque only) finds that a planned crossing did not happen. ``validation``: put the
+    validator in the loop (its records ``crossing_validation`` in ``metrics.json``; off by
+    default: it costs about as much per tick as the rest of the loop). ``reaction`` none
+    (keep tracking the plan: the loop without a supervisor, exactly) or hold (hold the
+    end-effector where it was when the failure was detected, in the actual assembly mode;
+    :class:`blocks.crossing_supervisor.CrossingSupervisor`; needs ``validation``)."""
+
+    validation: bool = False
+    reaction: str = "none"
+
+
+@dataclass
 class SimulationConfig(SimulationSection):
     """The five-bar's simulation (:class:`models.config.sections.SimulationSection`) and
     its plant: ``plant`` analytic (end-effector coordinates, :class:`FiveBarPlant`) or
@@ -358,6 +374,7 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
     visualization: VisualizationSection = field(default_factory=VisualizationSection)
 
@@ -379,6 +396,13 @@ class Scenario:
         check_choice("estimator.kernel_velocity", e.kernel_velocity, KERNEL_VELOCITY_SOURCES)
         check_nonnegative("estimator.ambiguity_distance", e.ambiguity_distance, "m")
         check_positive("estimator.max_anchor_age", e.max_anchor_age, "s")
+        check_choice("supervisor.reaction", self.supervisor.reaction, SUPERVISOR_REACTIONS)
+        if self.supervisor.reaction != "none" and not self.supervisor.validation:
+            raise ScenarioError(f"supervisor.reaction = {self.supervisor.reaction!r} needs "
+                                "supervisor.validation = true (it acts on the validator)")
+        if self.supervisor.validation and c.period == 0.0:
+            raise ScenarioError("supervisor.validation = true needs a sampled controller "
+                                "(controller.period > 0): the crossing validator samples")
         self.simulation.check()
         self.simulation.check_cost(c.period)
 

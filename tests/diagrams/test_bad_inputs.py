@@ -157,6 +157,14 @@ VALUES = [
      r"controller\.model_scale\.inertia = \[1\.0\] must be a list of 2 finite numbers"),
     ("controller: {model_scale: {inertia: [1.0, 1.0, 1.0]}}\n",
      r"controller\.model_scale\.inertia = \[1\.0, 1\.0, 1\.0\] must be a list of 2"),
+    # supervisor
+    ("supervisor: {reaction: hold}\n", r"supervisor\.reaction = 'hold' needs "
+                                       r"supervisor\.validation = true"),
+    ("supervisor: {validation: true, reaction: stop}\n",
+     r"supervisor\.reaction = 'stop' is not one of \('none', 'hold'\)"),
+    ("supervisor: {validation: 1}\n", r"supervisor\.validation = 1 must be true or false"),
+    ("controller: {period: 0.0}\nsupervisor: {validation: true}\n",
+     r"supervisor\.validation = true needs a sampled controller"),
     # sensors
     ("sensors: {delay_samples: -1}\n", r"sensors\.delay_samples = -1 must be an integer in "
                                        r"\[0, 1000\]"),
