@@ -71,6 +71,7 @@ SHIPPED_EXPECTED = {
     "controller_comparison": (100, 1, ["robust", "tvlqr", "pd", "classical"], "five_bar"),
     "lpjts_robustness": (30, 1, ["robust", "classical"], "slotted_five_bar"),
     "calibration_robustness": (100, 1, ["robust"], "five_bar"),
+    "crossing_validation": (30, 8, ["robust"], "five_bar"),  # 2 bases × 2 ε × 2 ω
 }
 
 
@@ -165,7 +166,7 @@ def test_expansion_is_deterministic_and_a_prefix_for_fewer_runs():
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_resolved_campaign_round_trips_through_yaml(path):
     campaign = load_campaign(path)
-    assert len(campaign.scenarios) == 1
+    assert len(campaign.scenarios) == (2 if path.stem == "crossing_validation" else 1)
     again = load_campaign(data=campaign.to_yaml())
     assert again == campaign
     assert [r.scenario_yaml for r in expand_campaign(again, runs=2)] == \

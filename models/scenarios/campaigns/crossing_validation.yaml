@@ -11,6 +11,7 @@ name: crossing_validation
 seed: 14
 runs: 30
 scenario_files: [paper.yaml, paper_torque_limited.yaml]
+kinds: [robust]
 base_scenario:
   supervisor: {validation: true, reaction: hold}
 grid:
