@@ -9,10 +9,15 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from blocks.sampled_law import declare_sampled_law, law_outputs
 from blocks.scalar_types import SCALAR_TYPES
 from models.control.computed_torque import ControlLaw
+from models.control.tracking import CORRECTION_NAMES, TrackingControlLaw
 
 _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration", 2),
            ("estimated_end_effector_state", 4))
 _DIAGNOSTICS = (("sigma", 1), ("sigma_s", 1), ("inverse_condition", 1))
+#: The extra output (and discrete state) of a ``robust_tracking`` law: its correction δ.
+_CORRECTION = (("model_correction", len(CORRECTION_NAMES)),)
+#: Index of the ``model_correction`` state group (one group per output, in order).
+_CORRECTION_GROUP = 2 + len(_DIAGNOSTICS)
 
 
 @TemplateSystem.define("SingularityRobustComputedTorqueController_", T_list=SCALAR_TYPES)
@@ -45,6 +50,13 @@ def SingularityRobustComputedTorqueController_(T):
         - ``classical``: eq. (12)/(56) with ``A⁻¹`` (blows up near the locus);
         - ``pd``: ``Z (Kd ė + Kp e) + f(q̇_d)``.
 
+        - ``robust_tracking`` (a :class:`~models.control.tracking.TrackingControlLaw`):
+          the share projection, the adapted model correction ``δ`` and the delay
+          prediction of :mod:`models.control.tracking`. One more output,
+          ``model_correction`` ``δ`` (5, :data:`~models.control.tracking.CORRECTION_NAMES`),
+          is the law's discrete state: each tick uses the held ``δ`` and stores the next
+          (starts at 0 = the given model). With ``period = 0`` it stays 0 (no adaptation).
+
         Friction feed-forward ``f`` is evaluated on the desired joint velocity.
 
         Ports: ``estimated_state`` ``[q; q̇]`` [rad, rad/s] (4); ``desired_state``
@@ -67,9 +79,12 @@ def SingularityRobustComputedTorqueController_(T):
         def _construct(self, *, law: ControlLaw, period: float = 0.001,
                        torque_limit: float | None = None, converter=None):
             LeafSystem_[T].__init__(self, converter)
+            self._tracking = isinstance(law, TrackingControlLaw)
             declare_sampled_law(self, BasicVector_[T], law=law, law_type=ControlLaw,
                                 period=period, torque_limit=torque_limit, inputs=_INPUTS,
-                                diagnostics=_DIAGNOSTICS, compute=self._compute)
+                                diagnostics=_DIAGNOSTICS + (_CORRECTION if self._tracking
+                                                            else ()),
+                                compute=self._compute)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, law=other.law, period=other.period,
@@ -79,11 +94,28 @@ def SingularityRobustComputedTorqueController_(T):
             """``[τ (2), τ demanded (2), σ, σ_s, 1/κ]`` from the inputs."""
             state, desired, q_ddot_d, end_effector = (
                 port.Eval(context).tolist() for port in self.law_input_ports)
+            if self._tracking:
+                return self._compute_tracking(context, state, desired, q_ddot_d, end_effector)
             result = self.law.torque(x=end_effector[:2], x_dot=end_effector[2:], q=state[:2],
                                      q_dot=state[2:], q_d=desired[:2], q_dot_d=desired[2:],
                                      q_ddot_d=q_ddot_d)
             return law_outputs(self, context, result.torque,
                                (result.sigma, result.sigma_s, result.inverse_condition),
+                               lambda: f"estimated state {state}, end-effector {end_effector}")
+
+        def _compute_tracking(self, context, state, desired, q_ddot_d, end_effector):
+            """``[τ, τ demanded, σ, σ_s, 1/κ, δ_next]`` with the held correction ``δ``."""
+            if self.period > 0.0:
+                correction = context.get_discrete_state(_CORRECTION_GROUP).value().tolist()
+            else:
+                correction = None
+            result, following = self.law.step(
+                x=end_effector[:2], x_dot=end_effector[2:], q=state[:2], q_dot=state[2:],
+                q_d=desired[:2], q_dot_d=desired[2:], q_ddot_d=q_ddot_d,
+                correction=correction, period=self.period)
+            return law_outputs(self, context, result.torque,
+                               (result.sigma, result.sigma_s, result.inverse_condition,
+                                *following),
                                lambda: f"estimated state {state}, end-effector {end_effector}")
 
     return Impl

@@ -38,6 +38,7 @@ from models.config.sections import (
 )
 from models.control.computed_torque import CONTROLLER_KINDS as LAW_KINDS
 from models.control.computed_torque import ControlLaw, JointGains
+from models.control.tracking import ModelUncertainty, TrackingControlLaw, tracking_lags
 from models.control.tvlqr import (
     DEFAULT_HOLD_HORIZON,
     DEFAULT_INPUT_WEIGHTS,
@@ -253,6 +254,43 @@ class TvlqrConfig:
 
 
 @dataclass
+class UncertaintyConfig:
+    """Declared bounds of the controller's relative model error, each in [0, 1)
+    (:class:`models.control.tracking.ModelUncertainty`): ``inertia`` on ``Z_ii``,
+    ``mass`` on the platform's mass, ``friction`` on the friction torques. They bound the
+    adaptation of ``robust_tracking`` and enter the threshold selection
+    (``python -m diagrams.thresholds``)."""
+
+    inertia: float = 0.1
+    mass: float = 0.1
+    friction: float = 0.2
+
+    def to_uncertainty(self) -> ModelUncertainty:
+        for name in ("inertia", "mass", "friction"):
+            check_range(f"controller.uncertainty.{name}", getattr(self, name), 0.0, 0.95)
+        return ModelUncertainty(inertia=self.inertia, mass=self.mass, friction=self.friction)
+
+
+@dataclass
+class TrackingConfig:
+    """``controller.kind: robust_tracking`` (:mod:`models.control.tracking`):
+    ``adaptation_gain`` γ [1/(N·m·rad)] of the model-correction law (0: share projection
+    and delay prediction only); ``error_filter`` λ [1/s] of ``s = ė + λ e`` (null: ωn;
+    must be below ``Kd = 2ζωn``); ``predict_delay``: bring the encoder sample to the
+    present over the sensors' known delay."""
+
+    adaptation_gain: float = 20.0
+    error_filter: float | None = None
+    predict_delay: bool = True
+
+    def check(self):
+        check_nonnegative("controller.tracking.adaptation_gain", self.adaptation_gain,
+                          "1/(N·m·rad)")
+        if self.error_filter is not None:
+            check_positive("controller.tracking.error_filter", self.error_filter, "1/s")
+
+
+@dataclass
 class FiveBarModelScaleConfig(ModelScaleConfig):
     """Multiplicative errors of the controller's model
     (:class:`~models.config.sections.ModelScaleConfig`) and, for a robot with massive
@@ -266,7 +304,8 @@ class FiveBarModelScaleConfig(ModelScaleConfig):
 @dataclass
 class ControllerConfig(ControllerSection):
     """The five-bar's controller (:class:`models.config.sections.ControllerSection`):
-    ``kind`` robust | classical | pd | tvlqr (the peer method, its weights in ``tvlqr``);
+    ``kind`` robust | robust_tracking (its options in ``tracking``, its bounds in
+    ``uncertainty``) | classical | pd | tvlqr (the peer method, its weights in ``tvlqr``);
     ``epsilon``/``epsilon_s``: thresholds of eqs. (39)/(52), in (0, 0.5); the
     estimator's σ blend uses the same ``epsilon``, and ``tvlqr`` the robust law's for its
     nominal torque. ``model``: full (the robot's own model) | lumped (the paper's
@@ -279,6 +318,8 @@ class ControllerConfig(ControllerSection):
     epsilon_s: float = 0.1
     tvlqr: TvlqrConfig = field(default_factory=TvlqrConfig)
     model: str = "full"
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    uncertainty: UncertaintyConfig = field(default_factory=UncertaintyConfig)
 
 
 @dataclass
@@ -366,6 +407,8 @@ class Scenario:
         for name in ("epsilon", "epsilon_s"):
             check_blend_threshold(f"controller.{name}", getattr(c, name))
         c.tvlqr.check()
+        c.tracking.check()
+        c.uncertainty.to_uncertainty()
         check_choice("controller.model", c.model, CONTROLLER_MODELS)
         self.sensors.check(c.period)
         e = self.estimator
@@ -397,11 +440,22 @@ class Scenario:
                                        friction=scale.friction, link_mass=scale.link_mass,
                                        center_of_mass=scale.center_of_mass)
         try:
-            law = ControlLaw(model=model, kind="robust" if c.kind == "tvlqr" else c.kind,
-                             gains=JointGains.from_natural_frequency(c.natural_frequency,
-                                                                     c.damping_ratio),
-                             epsilon=c.epsilon, epsilon_s=c.epsilon_s,
-                             friction_smoothing_velocity=c.friction_smoothing_velocity)
+            common = dict(model=model,
+                          gains=JointGains.from_natural_frequency(c.natural_frequency,
+                                                                  c.damping_ratio),
+                          epsilon=c.epsilon, epsilon_s=c.epsilon_s,
+                          friction_smoothing_velocity=c.friction_smoothing_velocity)
+            if c.kind == "robust_tracking":
+                lags = (tracking_lags(period=c.period,
+                                      delay_samples=self.sensors.delay_samples,
+                                      quantized=self.sensors.quantized())
+                        if c.tracking.predict_delay else (0.0, 0.0))
+                law = TrackingControlLaw(**common, adaptation_gain=c.tracking.adaptation_gain,
+                                         error_filter=c.tracking.error_filter,
+                                         uncertainty=c.uncertainty.to_uncertainty(),
+                                         position_lag=lags[0], velocity_lag=lags[1])
+            else:
+                law = ControlLaw(**common, kind="robust" if c.kind == "tvlqr" else c.kind)
         except ValueError as error:
             raise ScenarioError(f"controller: {error}") from None
         return ScenarioSetup.of(self, robot=robot, controller_model=model, law=law,

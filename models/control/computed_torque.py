@@ -29,6 +29,14 @@ selected by ``kind``:
     ``τ = B A [v1v1ᵀ/e1² + σ_s v2v2ᵀ/e2²] w_T2`` — the ``v2`` component of ``Vᵀ w_T2`` is
     scaled by ``σ_s`` and dropped (not divided) when ``σ_s = 0``. This is the continuous
     limit of eqs. (49)-(52); see :func:`models.control.generic.projected_type2_torque`.
+- ``"robust_tracking"`` — the robust law with the *share* projection: the same ``ẍ``
+  (38) and the same ``σ_s``, but only the platform's wrench ``w_x`` is projected, the
+  actuator side ``τ_a`` is kept whole. Since ``J_T2ᵀ τ = w_T2 = J_T2ᵀ τ_a − w_x`` reads
+  ``τ = τ_a − B A⁻ᵀ w_x`` and ``v2ᵀ J_T2ᵀ τ_a = e2 u2ᵀ B⁻¹ τ_a`` needs no division:
+  ``τ = τ_a − B A [v1v1ᵀ/e1² + σ_s v2v2ᵀ/e2²] w_x`` (the LPJTS ``slot_share`` of
+  :mod:`models.control.lpjts` transposed to Type 2). Equal to ``"robust"`` where
+  ``σ_s = 1``; bounded where ``σ_s = 0``. The model-error adaptation that completes it is
+  :mod:`models.control.tracking`.
 - ``"classical"`` — classical CTC, eq. (12) with ``A⁻¹`` everywhere (explicit 2×2
   adjugate inverse, no projection): ``ẍ = −A⁻¹(Bu + b)``, ``τ = B A⁻ᵀ w_T2``. Blows up near
   a Type 2 singularity.
@@ -52,7 +60,7 @@ from models.control.generic import check_threshold, proximity_blend
 from models.mechanisms.five_bar import FiveBar
 from models.scalar import svd_2x2, unpack2, value_of
 
-CONTROLLER_KINDS = ("robust", "classical", "pd")
+CONTROLLER_KINDS = ("robust", "robust_tracking", "classical", "pd")
 
 
 class ComputedTorque(NamedTuple):
@@ -62,7 +70,9 @@ class ComputedTorque(NamedTuple):
     ``inverse_condition`` ``1/κ(A)`` and ``kernel_direction`` unit ``ẋ_s`` (2,) (for every
     law); ``platform_acceleration`` the model's ``ẍ`` [m/s²] (2,; NaN for PD);
     ``dropped_wrench`` the part of ``v2ᵀ w_T2`` [N] removed by the projection,
-    ``(1 − σ_s) v2ᵀ w_T2`` (0 for classical/PD).
+    ``(1 − σ_s) v2ᵀ w_T2`` (0 for classical/PD; ``(1 − σ_s) v2ᵀ(−w_x)`` for
+    robust_tracking); ``platform_torque`` the platform's share ``−B A⁻ᵀ w_x`` of the
+    torque, projected (robust_tracking only, else ``None``).
     """
 
     torque: np.ndarray
@@ -72,6 +82,7 @@ class ComputedTorque(NamedTuple):
     kernel_direction: np.ndarray
     platform_acceleration: np.ndarray
     dropped_wrench: float
+    platform_torque: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -158,7 +169,7 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
         xdd1 = -(r2y * g1 - r1y * g2) / det
         xdd2 = -(r1x * g2 - r2x * g1) / det
         sigma = sigma_s = 1.0
-    elif kind == "robust":
+    elif kind in ("robust", "robust_tracking"):
         sigma = proximity_blend(inverse_condition, epsilon)
         sigma_s = proximity_blend(inverse_condition, epsilon_s)
         # Aᵀ (B u + b) in the right singular basis, then the blend (38) of A⁻¹ and of the
@@ -192,6 +203,16 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
         mu1, mu2 = (r2y * w1 - r2x * w2) / det, (r1x * w2 - r1y * w1) / det
         return ComputedTorque(np.array([b11 * mu1, b22 * mu2]), 1.0, 1.0, inverse_condition,
                               np.array([-s, c]), np.array([xdd1, xdd2]), 0.0 * w1)
+    if kind == "robust_tracking":
+        # Share projection: τ = τ_a − B A [v1v1ᵀ/e1² + σ_s v2v2ᵀ/e2²] w_x.
+        ws1, ws2 = -(c * wx1 + s * wx2), s * wx1 - c * wx2  # Vᵀ(−w_x)
+        n1 = ws1 / e1_sq
+        n2 = sigma_s * ws2 / (e2 * e2) if value_of(sigma_s) > 0.0 else 0.0 * ws2
+        y1, y2 = c * n1 - s * n2, s * n1 + c * n2
+        px1, px2 = b11 * (r1x * y1 + r1y * y2), b22 * (r2x * y1 + r2y * y2)
+        return ComputedTorque(np.array([ta1 + px1, ta2 + px2]), sigma, sigma_s,
+                              inverse_condition, np.array([-s, c]), np.array([xdd1, xdd2]),
+                              (1.0 - sigma_s) * ws2, np.array([px1, px2]))
     # Projected solve of J_T2ᵀ τ = w_T2 (eqs. 49-52).
     ws1, ws2 = c * w1 + s * w2, -s * w1 + c * w2  # Vᵀ w_T2
     n1 = ws1 / e1_sq
