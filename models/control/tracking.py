@@ -126,6 +126,7 @@ class TrackingControlLaw(ControlLaw):
     uncertainty: ModelUncertainty = ModelUncertainty()
     position_lag: float = 0.0
     velocity_lag: float = 0.0
+    learning_margin: float | None = None
 
     def __post_init__(self):
         super().__post_init__()
@@ -180,7 +181,10 @@ class TrackingControlLaw(ControlLaw):
         tau1 = tau[1] + d1 * y11 + d2 * y21 + d4 * f2
         result = base._replace(torque=np.array([tau0, tau1]))
         rate = self.adaptation_gain * period
-        if rate == 0.0 or value_of(base.sigma_s) < 1.0:
+        margin = self.learning_margin
+        near = (value_of(base.sigma_s) < 1.0 if margin is None
+                else value_of(base.inverse_condition) < margin)
+        if rate == 0.0 or near:
             return result, (d0, d1, d2, d3, d4)
         lam = self.filter_rate
         s0 = (q_dot_d[0] - q_dot[0]) + lam * (u[0] - q_ddot_d[0] - self.gains.kd
