@@ -278,9 +278,9 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
             worst, middle = 0.0, int(np.argmin(r))
             for indices in (np.arange(0, middle + 1), np.arange(middle, len(r))):
                 k = int(indices[np.argmin(np.abs(r[indices] - 2.0 * eps))])
-                _, e1, bu2, inconsistency = local[k]
+                _, e1, bu2, bu2_sum, inconsistency = local[k]
                 e2 = 2.0 * eps * e1
-                worst = max(worst, m * bu2 * (bu2 * noise + inconsistency) / (e2 * e2))
+                worst = max(worst, m * bu2 * (bu2_sum * noise + inconsistency) / (e2 * e2))
             return worst
 
         eps_torque = 1.0 / _bisect_log(lambda inv: peak_torque(1.0 / inv) <= margin,
@@ -317,8 +317,9 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
 
 
 def _kernel_terms(robot, model, sample, measured, spec, smoothing, z, m):
-    """``(1/κ, e1, ‖B u2‖, |u2ᵀ(B u + b)| + |u2ᵀ B M⁻¹ Δτ|)`` at a plan sample: the factors
-    of (T1), evaluated where the law sees the robot (``measured``: the plan one delay
+    """``(1/κ, e1, ‖B u2‖, ‖u2ᵀB‖₁, |u2ᵀ(B u + b)| + |u2ᵀ B M⁻¹ Δτ|)`` at a plan sample:
+    the factors of (T1) (``‖u2ᵀB‖₁ |δu|``: each joint's count error at its worst),
+    evaluated where the law sees the robot (``measured``: the plan one delay
     earlier for a law that does not predict it, else the sample itself). The first term
     is the kinematic inconsistency of the command ``u = q̈_d + Kp Δq + Kd Δq̇`` formed from
     the late sample with the loop closure at that sample (0 up to ``O(e2)`` on time), the
@@ -337,7 +338,7 @@ def _kernel_terms(robot, model, sample, measured, spec, smoothing, z, m):
                                                                     spec.uncertainty,
                                                                     smoothing, z))
     return (float(singular[1] / singular[0]), float(singular[0]), float(np.linalg.norm(row)),
-            kinematic + model_error)
+            float(np.abs(row).sum()), kinematic + model_error)
 
 
 def _law_torque(model, kind, x, x_dot, q, q_dot, q_ddot, eps, smoothing):

@@ -169,32 +169,32 @@ class TrackingControlLaw(ControlLaw):
                                epsilon_s=self.epsilon_s,
                                friction_smoothing_velocity=self.friction_smoothing_velocity)
         if correction is None:
-            correction = (0.0, 0.0, 0.0, 0.0, 0.0)
-        d0, d1, d2, d3, d4 = (correction[i] for i in range(5))
+            d0 = d1 = d2 = d3 = d4 = 0.0
+        else:
+            d0, d1, d2, d3, d4 = correction
         z1, z2 = model.proximal_inertias
         f1, f2 = model.friction_scalars(q_dot_d[0], q_dot_d[1],
                                         self.friction_smoothing_velocity)
         y00, y11 = z1 * u[0], z2 * u[1]          # inertia columns
         y20, y21 = base.platform_torque          # platform (mass) column
         tau = base.torque
-        tau0 = tau[0] + d0 * y00 + d2 * y20 + d3 * f1
-        tau1 = tau[1] + d1 * y11 + d2 * y21 + d4 * f2
-        result = base._replace(torque=np.array([tau0, tau1]))
+        tau[0] = tau[0] + d0 * y00 + d2 * y20 + d3 * f1
+        tau[1] = tau[1] + d1 * y11 + d2 * y21 + d4 * f2
         rate = self.adaptation_gain * period
         margin = self.learning_margin
         near = (value_of(base.sigma_s) < 1.0 if margin is None
                 else value_of(base.inverse_condition) < margin)
         if rate == 0.0 or near:
-            return result, (d0, d1, d2, d3, d4)
-        lam = self.filter_rate
-        s0 = (q_dot_d[0] - q_dot[0]) + lam * (u[0] - q_ddot_d[0] - self.gains.kd
-                                              * (q_dot_d[0] - q_dot[0])) / self.gains.kp
-        s1 = (q_dot_d[1] - q_dot[1]) + lam * (u[1] - q_ddot_d[1] - self.gains.kd
-                                              * (q_dot_d[1] - q_dot[1])) / self.gains.kp
-        bounds = self._bounds
-        raw = (d0 + rate * y00 * s0, d1 + rate * y11 * s1,
-               d2 + rate * (y20 * s0 + y21 * s1), d3 + rate * f1 * s0, d4 + rate * f2 * s1)
-        return result, tuple(_clip(v, b) for v, b in zip(raw, bounds, strict=True))
+            return base, (d0, d1, d2, d3, d4)
+        kp, kd, lam = self.gains.kp, self.gains.kd, self.filter_rate
+        ed0, ed1 = q_dot_d[0] - q_dot[0], q_dot_d[1] - q_dot[1]
+        # s = ė + λ e, with e = (u − q̈_d − Kd ė)/Kp the wrapped angle error of eq. (55).
+        s0 = ed0 + lam * (u[0] - q_ddot_d[0] - kd * ed0) / kp
+        s1 = ed1 + lam * (u[1] - q_ddot_d[1] - kd * ed1) / kp
+        b0, b1, b2, b3, b4 = self._bounds
+        return base, (_clip(d0 + rate * y00 * s0, b0), _clip(d1 + rate * y11 * s1, b1),
+                      _clip(d2 + rate * (y20 * s0 + y21 * s1), b2),
+                      _clip(d3 + rate * f1 * s0, b3), _clip(d4 + rate * f2 * s1, b4))
 
 
 def tracking_lags(*, period: float, delay_samples: int, quantized: bool) -> tuple:
@@ -207,6 +207,8 @@ def tracking_lags(*, period: float, delay_samples: int, quantized: bool) -> tupl
 
 
 def _clip(value, bound: float):
+    if type(value) is float:
+        return bound if value > bound else (-bound if value < -bound else value)
     v = value_of(value)
     if v > bound:
         return bound + 0.0 * value
