@@ -106,7 +106,7 @@ def SingularityRobustComputedTorqueController_(T):
         def _compute_tracking(self, context, state, desired, q_ddot_d, end_effector):
             """``[τ, τ demanded, σ, σ_s, 1/κ, δ_next]`` with the held correction ``δ``."""
             if self.period > 0.0:
-                correction = context.get_discrete_state(_CORRECTION_GROUP).value().tolist()
+                correction = context.get_discrete_state(_CORRECTION_GROUP).CopyToVector().tolist()
             else:
                 correction = None
             result, following = self.law.step(

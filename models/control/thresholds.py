@@ -19,6 +19,8 @@ platform's inertial wrench along ``v2`` is divided by ``e2`` once more in
 
     ``ε_min = (b / (2 e1)) · sqrt(m |δu| / (τ_lim − τ_plan))``          (T1)
 
+(``b |δu|`` is ``‖u2ᵀB‖₁ |δu|`` when each joint's error is at its worst).
+
 ``|δu| = Kp e_b + Kd ė_b`` is the outer loop's answer to the bounded error: the error a
 model error leaves under computed torque, ``e_b = Δτ/(Z ωn²)`` with ``Δτ = U_Z Z |q̈_d| +
 U_f |f| + U_m |τ_platform|`` (declared ``controller.uncertainty``, maxima over the plan)
@@ -38,19 +40,20 @@ ticks).
 the plan itself (``u = q̈_d``, no feedback), the law with threshold ``ε`` differs from the
 exact inverse dynamics ``τ*`` (the classical law, consistent on the plan) only inside
 ``r < 2ε``: ``Δτ_ε(t) = τ_ε(t) − τ*(t)``, the torque the projection drops (and, inside
-``r < ε``, the extended model's ``ẍ`` error). Under the outer loop it leaves the error
-``e_ε(t) = ∫ h(t − s) Δτ_ε(s)/Z ds`` with ``h`` the impulse response of
-``1/(p² + Kd p + Kp)`` (``Z`` the proximal inertia: the true joint inertia is larger, so
-this over-estimates). The window is wide enough to err when that error reaches the error
-the model uncertainty already costs, ``e_b``:
+``r < ε``, the extended model's ``ẍ`` error). It accelerates the joints by
+``a = M⁻¹ Δτ_ε`` (``M⁻¹`` the true joint mobility :func:`joint_mobility`, finite on the
+locus, so a torque the robot cannot turn into motion costs nothing). Inside the window the
+projection drops the kernel component of the feedback as well, so the error builds open
+loop from the window's entry ``t_in``: ``e_ε(t) = ∫_{t_in}^{t} (t − s) a(s) ds``
+(:func:`open_loop_window_error`). The window is wide enough to err when that error reaches
+the error the model uncertainty already costs, ``e_b = max |M⁻¹ Δτ_U| / ωn²``:
 
     ``ε_max = max {ε : max_t |e_ε(t)| ≤ e_b}``                          (T2)
 
-(bisection on ``log ε``; ``e_ε`` grows with ``ε``; ``M⁻¹`` is the true joint mobility
-:func:`joint_mobility`, finite on the locus, so a torque the robot cannot turn into motion
-costs nothing). The law's own structure enters: the paper's projection drops the
-actuator-side torque too and reaches ``e_b`` at ``ε ≈ 0.25`` on the paper's plan, where
-``robust_tracking``'s share projection stays far below it.
+(bisection on ``log ε``; ``e_ε`` grows with ``ε``). The law's own structure enters: the
+paper's projection drops the actuator-side torque too and reaches ``e_b`` at
+``ε ≈ 0.15`` on the paper's plan, where ``robust_tracking``'s share projection stays below
+it up to ``ε ≈ 0.3`` (then (T3) binds).
 
 The window is also where the loop is open along the kernel: the projection drops the
 kernel part of the *feedback* and the estimator takes the kernel velocity from the plan
@@ -88,6 +91,9 @@ from models.control.tracking import ModelUncertainty
 #: Torque limit [N·m] when the robot declares none (the paper's actuators reach about
 #: 2.5 N·m on its experiment; the laws' campaigns peak at 2.53).
 DEFAULT_TORQUE_LIMIT = 3.0
+#: Plan time [s] added before and after each planned crossing window for the bounds (a
+#: large ε opens a window r < 2ε longer than the planned one).
+WINDOW_MARGIN = 0.2
 #: Search range of the thresholds (the σ transition needs 0 < ε < 0.5).
 SEARCH_RANGE = (1e-3, 0.49)
 
@@ -183,6 +189,30 @@ def window_error(times, acceleration_error, gains: JointGains) -> float:
     return worst
 
 
+def open_loop_window_error(times, acceleration_error, inside) -> float:
+    """``max_t |∫_{t_in}^{t} (t − s) a(s) ds|`` [rad] over each run of samples where
+    ``inside`` holds (the window, entered at ``t_in``): the error an acceleration error
+    ``a`` [rad/s², rows per joint] builds with no feedback, as inside the window where the
+    projection drops the kernel component of the feedback too."""
+    times = np.asarray(times, float)
+    a = np.asarray(acceleration_error, float)
+    dt = float(times[1] - times[0])
+    worst, index, n = 0.0, 0, len(times)
+    inside = np.asarray(inside, bool)
+    while index < n:
+        if not inside[index]:
+            index += 1
+            continue
+        end = index
+        while end < n and inside[end]:
+            end += 1
+        t, seg = times[index:end, None], a[index:end]
+        first, moment = np.cumsum(seg, axis=0) * dt, np.cumsum(t * seg, axis=0) * dt
+        worst = max(worst, float(np.abs(t * first - moment).max()))
+        index = end
+    return worst
+
+
 def _bisect_log(predicate, low: float, high: float, iterations: int = 30) -> float:
     """Largest ``x`` in ``[low, high]`` with ``predicate(x)`` true, assuming it is true
     below some point and false above (``low`` if false at ``low``, ``high`` if true
@@ -264,6 +294,7 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
     lower, upper, details = SEARCH_RANGE[0], SEARCH_RANGE[1], []
     for crossing in trajectory.crossings:
         lo, hi = crossing.window
+        lo, hi = max(0.0, lo - WINDOW_MARGIN), min(trajectory.duration, hi + WINDOW_MARGIN)
         grid = np.arange(lo, hi + period / 2, period)
         plan = _plan_samples(trajectory, grid)
         exact = np.array([_exact_torque(model, s, smoothing) for s in plan])
@@ -289,11 +320,11 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
         eps_min = max(eps_torque, rate * period)
         weights = [joint_mobility(*robot.kinematic_matrices(s[0], s[3]), z, m) for s in plan]
 
-        def small_enough(eps, plan=plan, exact=exact, grid=grid, weights=weights):
+        def small_enough(eps, plan=plan, exact=exact, grid=grid, weights=weights, r=r):
             law = np.array([_law_torque(model, kind, s[0], s[1], s[3], s[4], s[5], eps,
                                         smoothing) for s in plan])
             acceleration = np.array([w @ d for w, d in zip(weights, law - exact, strict=True)])
-            return window_error(grid, acceleration, spec.gains) <= e_b
+            return open_loop_window_error(grid, acceleration, r < 2.0 * eps) <= e_b
 
         eps_plan = _bisect_log(small_enough, *SEARCH_RANGE, iterations=16)
         eps_settle = rate * settle / 4.0
