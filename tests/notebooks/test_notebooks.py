@@ -20,6 +20,7 @@ MIN_IMAGES = {
     "02_linearization": 1,     # the pole map
     "03_robustness": 2,        # the campaign's histograms, the ε sweep
     "04_lpjts": 5,             # exact ID on the plans, arch path, time series, demand, θ error
+    "05b_tracking_through_the_crossing": 3,  # nominal laws, perturbed errors, ε sweeps
     "06_controller_comparison": 2,  # errors and torque per controller, the robust σ window
 }
 
