@@ -176,10 +176,11 @@ class TrackingControlLaw(ControlLaw):
         f1, f2 = model.friction_scalars(q_dot_d[0], q_dot_d[1],
                                         self.friction_smoothing_velocity)
         y00, y11 = z1 * u[0], z2 * u[1]          # inertia columns
-        y20, y21 = base.platform_torque          # platform (mass) column
+        y20, y21 = base.platform_torque.tolist()  # platform (mass) column
+        t0, t1 = base.torque.tolist()
         tau = base.torque
-        tau[0] = tau[0] + d0 * y00 + d2 * y20 + d3 * f1
-        tau[1] = tau[1] + d1 * y11 + d2 * y21 + d4 * f2
+        tau[0] = t0 + d0 * y00 + d2 * y20 + d3 * f1
+        tau[1] = t1 + d1 * y11 + d2 * y21 + d4 * f2
         rate = self.adaptation_gain * period
         margin = self.learning_margin
         near = (value_of(base.sigma_s) < 1.0 if margin is None
