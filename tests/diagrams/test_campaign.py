@@ -61,7 +61,9 @@ def test_shipped_campaigns_load_and_expand_as_documented(path):
     expected = {"smoke": (5, 2, ["robust", "classical"]),
                 "paper_robustness": (100, 1, ["robust", "classical", "pd"]),
                 "controller_comparison": (100, 1, ["robust", "tvlqr", "pd", "classical"]),
-                "epsilon_sweep": (20, 10, ["robust"])}[path.stem]
+                "epsilon_sweep": (20, 10, ["robust"]),
+                "second_crossing_robustness": (100, 1, ["robust", "robust_tracking"]),
+                "second_crossing_epsilon_sweep": (20, 10, ["robust"])}[path.stem]
     samples, points, expected_kinds = expected
     assert campaign.runs == samples and kinds == expected_kinds
     assert len(expanded) == samples * points * len(kinds)

@@ -1,3 +1,6 @@
+# The ε = ε_s sweep of epsilon_sweep.yaml (10 values × the first 20 perturbation draws of
+# paper_robustness.yaml) on the second trajectory, second_crossing.yaml; run it for either
+# law with python -m diagrams.tracking_study FILE --kind KIND --sweep.
 name: second_crossing_epsilon_sweep
 seed: 2017
 runs: 20

@@ -1,3 +1,9 @@
+# The 100 perturbation draws of paper_robustness.yaml (same seed and random section, so
+# sample k here is sample k there) on the second trajectory, second_crossing.yaml (another
+# crossing point, speed and acceleration), for the paper's robust law and robust_tracking.
+#
+#   python -m diagrams.tracking_study models/scenarios/campaigns/second_crossing_robustness.yaml \
+#       --kind robust_tracking --epsilon 0.0764
 name: second_crossing_robustness
 seed: 2017
 runs: 100
