@@ -79,7 +79,8 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
 
     Subsystem names: ``trajectory_source``, ``five_bar_plant``, ``joint_encoder``,
     ``state_estimator``, ``controller``, and ``log_multiplexer`` with ``signal_log``
-    logging every entry of :data:`LOGGED_SIGNALS`.
+    logging every entry of :data:`LOGGED_SIGNALS` (and ``model_correction``, the
+    ``robust_tracking`` law's δ, when the controller has it; not a ``log.csv`` column).
 
     With ``visualization.meshcat`` (or a ``meshcat`` given) the run is drawn live
     (:func:`diagrams.visualization.add_closed_loop_visualizer`; the loop's ``meshcat``).
@@ -115,8 +116,10 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
                 law=setup.law, period=period, torque_limit=setup.controller.torque_limit))
     connect_five_bar_loop(builder, source=source, plant=plant, encoder=encoder,
                           estimator=estimator, controller=controller)
-    loggers = add_loggers(builder, LOGGED_SIGNALS if log_signals else {},
-                          log_period or setup.log_period)
+    signals = dict(LOGGED_SIGNALS) if log_signals else {}
+    if log_signals and controller.HasOutputPort("model_correction"):  # robust_tracking's δ
+        signals["model_correction"] = ("controller", "model_correction")
+    loggers = add_loggers(builder, signals, log_period or setup.log_period)
     if visualize:
         meshcat = add_closed_loop_visualizer(builder, setup=setup, plant=plant,
                                              meshcat=meshcat).meshcat

@@ -113,7 +113,8 @@ TYPES = [
 VALUES = [
     # controller
     ("controller: {kind: adaptive}\n", r"controller\.kind = 'adaptive' is not one of "
-                                       r"\('robust', 'robust_tracking', 'classical', 'pd', 'tvlqr'\)"),
+                                       r"\('robust', 'robust_tracking', 'classical', 'pd', "
+                                       r"'tvlqr'\)"),
     ("controller: {natural_frequency: 0.0}\n", r"controller\.natural_frequency = 0\.0 must be "
                                                r"positive and finite \[rad/s\]"),
     ("controller: {natural_frequency: -30.0}\n", r"controller\.natural_frequency = -30\.0"),

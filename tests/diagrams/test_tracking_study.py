@@ -3,8 +3,10 @@ what they say, and robust_tracking beats the paper's law on a few perturbed draw
 
 import math
 
+import numpy as np
 import pytest
 
+from diagrams.simulation import simulate
 from diagrams.tracking_study import (
     log_coverage,
     perturbed_scenarios,
@@ -12,6 +14,7 @@ from diagrams.tracking_study import (
     success_range,
     summarize,
 )
+from models.config.scenario import load_scenario
 
 PAPER_ROBUSTNESS = "models/scenarios/campaigns/paper_robustness.yaml"
 
@@ -53,3 +56,26 @@ def test_tracking_beats_the_paper_law_on_perturbed_draws():
     assert summary["successes"] == summary["runs"] == 3
     assert summary["successes_within_limit"] == 3
     assert summary["max_mrad"] <= 0.5 * robust["median_mrad"]
+
+
+def test_nominal_paper_scenario_and_the_learned_friction():
+    """The issue's nominal numbers at ωn = 30, ζ = 1, and δ learning a friction error:
+    the model's friction is 0.8 of the truth, so the true one is 1/0.8 = 1.25 times it."""
+    scenario = load_scenario()
+    scenario.controller.kind = "robust_tracking"
+    metrics = simulate(scenario).metrics
+    assert metrics["success"]
+    assert metrics["max_cartesian_error_m"] <= 0.3e-3
+    assert metrics["peak_torque_Nm"] <= 2.5
+    scenario.controller.model_scale.friction = 0.8
+    result = simulate(scenario)
+    friction = result.log["model_correction"][-1, 3:]
+    np.testing.assert_allclose(friction, 0.25, atol=0.06)
+    assert result.metrics["max_joint_error_rad"] < 0.5 * simulate(
+        scenario_with_kind(scenario, "robust")).metrics["max_joint_error_rad"]
+
+
+def scenario_with_kind(scenario, kind):
+    copy = load_scenario(data=scenario.to_yaml())
+    copy.controller.kind = kind
+    return copy
