@@ -69,6 +69,15 @@ plan, so the window ``r < 2ε`` lasts ``4ε/ṙ``:
 both ends in ratio. An empty interval (``ε_min > ε_max``) is reported as such, with the
 recommendation at ``ε_min`` (the torque bound is the hard one).
 
+**What (T1) leaves out.** The feedback's own inconsistency: near the locus the outer loop
+asks ``Kp e + Kd ė`` along the kernel of the joints, which the robot cannot realize there.
+On a perturbed draw of the second trajectory at ``ε = 0.034`` it is 3 to 8 times the
+encoder term (error 3.5 mrad, 0.13 rad/s at the window's exit), and the peak torque
+reaches 5 N·m against the 3 N·m the bound was solved for. Bounding it with the declared
+uncertainty's error ``e_b`` (no credit for an adaptation) moves ``ε_min`` to about 0.27
+on the paper's plan, an empty interval; a bound on the adapted law's residual error at
+the crossing is what is missing.
+
 **LPJTS** (:func:`lpjts_thresholds`): the same two bounds on ``|ρ|`` [m], with ``Jd``'s
 singular value ``|ρ|`` in place of ``e2``: the slot's inertia ``I_θ`` divided by ``ρ``
 once in ``θ̈ = u⊥·e/ρ`` and once in ``μ = σ_s w_p,θ/ρ``; (T1) becomes
