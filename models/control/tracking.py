@@ -118,7 +118,8 @@ class TrackingControlLaw(ControlLaw):
     box of (A). ``adaptation_gain = 0`` leaves the share projection alone.
     ``position_lag``, ``velocity_lag`` [s]: the known age of the measured ``q`` and
     ``q̇`` (transport delay; a backward-difference velocity is half a period older), over
-    which (P) predicts them (:func:`tracking_lags`)."""
+    which (P) predicts them (:func:`tracking_lags`). ``learning_margin``: (A) runs where
+    ``1/κ ≥ learning_margin`` (``None``: where ``σ_s = 1``, i.e. ``1/κ ≥ 2 ε_s``)."""
 
     kind: str = "robust_tracking"
     adaptation_gain: float = 20.0
