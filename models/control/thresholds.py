@@ -83,7 +83,12 @@ singular value ``|ρ|`` in place of ``e2``: the slot's inertia ``I_θ`` divided 
 once in ``θ̈ = u⊥·e/ρ`` and once in ``μ = σ_s w_p,θ/ρ``; (T1) becomes
 ``ρ_min = (1/2) sqrt(I_θ |δa| / ((τ_lim − τ_plan)/‖J‖))`` with ``δa`` the platform
 acceleration inconsistency ``‖A⁻¹B‖ |δu|`` and ``‖J‖ = ‖B A⁻ᵀ‖`` mapping the platform
-force to joint torque; (T2) as above on the slotted plan.
+force to joint torque; (T2) as above on the slotted plan. Measured on the shipped arch
+(ideal encoders, nominal model): the upper end (2.4 mm) is where the error starts to grow
+(0.34 mrad at 2.4 mm, 2.3 at 5 mm, 34 at 10 mm), but with ideal encoders (T1) has no
+noise and falls to the sampling floor (0.19 mm), where the law demands 660 N·m; the
+torque stays within 3 N·m only from about 1.5-2.4 mm. The sampled loop's own command
+inconsistency (the zero-order hold's), which (T1) does not model, sets that end.
 """
 
 from __future__ import annotations
