@@ -72,6 +72,8 @@ SHIPPED_EXPECTED = {
     "lpjts_robustness": (30, 1, ["robust", "classical"], "slotted_five_bar"),
     "calibration_robustness": (100, 1, ["robust"], "five_bar"),
     "crossing_validation": (30, 8, ["robust"], "five_bar"),  # 2 bases × 2 ε × 2 ω
+    "second_crossing_robustness": (100, 1, ["robust", "robust_tracking"], "five_bar"),
+    "second_crossing_epsilon_sweep": (20, 10, ["robust"], "five_bar"),
 }
 
 

@@ -59,7 +59,8 @@ MODEL_CALLS = [
     ("ControlLaw without model", lambda: ControlLaw(model=None),
      r"ControlLaw model must be a FiveBar .* got NoneType"),
     ("ControlLaw kind", lambda: ControlLaw(model=ROBOT, kind="fast"),
-     r"controller kind 'fast' is not one of \('robust', 'classical', 'pd'\)"),
+     r"controller kind 'fast' is not one of \('robust', 'robust_tracking', 'classical', "
+     r"'pd'\)"),
     ("ControlLaw epsilon", lambda: ControlLaw(model=ROBOT, epsilon=0.7),
      r"epsilon = 0\.7 is outside the open interval"),
     ("trajectory source without plan", lambda: FiveBarTrajectorySource(trajectory=None),
