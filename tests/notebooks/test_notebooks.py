@@ -18,7 +18,7 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[2] / "notebooks").glob("*.i
 MIN_IMAGES = {
     "01_paper_experiment": 3,  # Fig. 4 path, Fig. 5 time series, the three laws compared
     "02_linearization": 1,     # the pole map
-    "03_robustness": 2,        # the campaign's histograms, the ε sweep
+    "03_robustness": 7,        # the campaigns: robustness, ε sweep map, LPJTS, calibration
     "04_lpjts": 5,             # exact ID on the plans, arch path, time series, demand, θ error
     "05_crossing_validation": 3,  # Λ traces, the hold (path, torque), campaign latency and peaks
     "05b_tracking_through_the_crossing": 3,  # nominal laws, perturbed errors, ε sweeps
