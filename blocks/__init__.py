@@ -1,4 +1,4 @@
-"""Drake LeafSystems of the five-bar toolkit, one per file, thin over ``models``.
+"""Drake systems (blocks) of the five-bar toolkit, one per file, thin over ``models``.
 
 ``models``, ``blocks`` and ``diagrams`` are generic top-level names: a folder with a
 package of the same name that comes earlier on ``sys.path`` (a script's own folder always

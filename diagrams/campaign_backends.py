@@ -20,6 +20,7 @@ backend:
 
 from __future__ import annotations
 
+import abc
 import multiprocessing
 import signal
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -34,7 +35,7 @@ from models.config.campaign import CampaignError
 CONNECT_TIMEOUT_S = 30.0
 
 
-class Backend:
+class Backend(abc.ABC):
     """What the runner needs of an executor: ``slots`` (runs in flight at most, reported
     as the campaign's workers), ``new_executor(size)``, ``lost`` (exception types of a
     future meaning its worker died, the run's fate unknown), ``restartable`` (whether a
@@ -46,8 +47,9 @@ class Backend:
     lost: tuple = ()
     restartable = False
 
+    @abc.abstractmethod
     def new_executor(self, size: int | None = None) -> Executor:
-        raise NotImplementedError
+        """A fresh executor with ``size`` workers (``None``: the backend's own)."""
 
     def shutdown(self, executor: Executor) -> None:
         executor.shutdown(wait=True, cancel_futures=True)
@@ -56,7 +58,8 @@ class Backend:
         executor.shutdown(wait=False, cancel_futures=True)
 
     def close(self) -> None:
-        pass
+        """Release what the backend holds (a local pool holds nothing between runs)."""
+        return None
 
     def __enter__(self):
         return self

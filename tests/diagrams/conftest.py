@@ -4,8 +4,8 @@ live viewer).
 The browser is driven over the DevTools protocol on a pipe (``--remote-debugging-pipe``:
 JSON messages separated by NUL on file descriptors 3 and 4, no network, no extra
 package), which reports console errors and uncaught exceptions with their level and lets
-the tests seek an animation and take a screenshot. The browser tests skip only when no
-Chromium binary exists (Debian package ``chromium``; ``.ci/run`` installs it).
+the tests seek an animation and take a screenshot. Without a Chromium binary (Debian
+package ``chromium``; ``.ci/run`` installs it) the browser tests skip, and fail under CI.
 """
 
 import base64
@@ -177,8 +177,11 @@ class HeadlessChromium:
 def browser():
     binary = chromium_binary()
     if binary is None:
-        pytest.skip("no chromium binary on PATH or at /usr/bin/chromium "
-                    "(Debian package `chromium`; .ci/run installs it)")
+        message = ("no chromium binary on PATH or at /usr/bin/chromium (Debian package "
+                   "`chromium`; .ci/run installs it)")
+        if os.environ.get("CI"):  # CI installs it: a missing browser is a failure there
+            pytest.fail(message)
+        pytest.skip(message)
     client = HeadlessChromium(binary=binary)
     yield client
     client.close()
