@@ -71,6 +71,8 @@ SHIPPED_EXPECTED = {
     "controller_comparison": (100, 1, ["robust", "tvlqr", "pd", "classical"], "five_bar"),
     "lpjts_robustness": (30, 1, ["robust", "classical"], "slotted_five_bar"),
     "calibration_robustness": (100, 1, ["robust"], "five_bar"),
+    # No kinds: each base scenario's own (2 bases × 2 ε × 2 ω).
+    "crossing_validation": (30, 8, [], "five_bar"),
 }
 
 
@@ -85,7 +87,7 @@ def test_shipped_campaigns_load_and_expand_as_documented(path):
     expanded = expand_campaign(campaign)
     samples, points, expected_kinds, mechanism = SHIPPED_EXPECTED[path.stem]
     assert campaign.runs == samples and campaign.kinds == expected_kinds
-    assert len(expanded) == samples * points * len(expected_kinds)
+    assert len(expanded) == samples * points * max(1, len(expected_kinds))
     assert [run.run_id for run in expanded] == [f"{i:04d}" for i in range(len(expanded))]
     nominal = load_scenario().robot
     for run in expanded:
@@ -165,7 +167,7 @@ def test_expansion_is_deterministic_and_a_prefix_for_fewer_runs():
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_resolved_campaign_round_trips_through_yaml(path):
     campaign = load_campaign(path)
-    assert len(campaign.scenarios) == 1
+    assert len(campaign.scenarios) == (2 if path.stem == "crossing_validation" else 1)
     again = load_campaign(data=campaign.to_yaml())
     assert again == campaign
     assert [r.scenario_yaml for r in expand_campaign(again, runs=2)] == \
