@@ -49,6 +49,9 @@ class ClosedLoop:
     plant_name: str
     loggers: dict = field(default_factory=dict)
     meshcat: Any = None
+    #: ``{signal: function(log) → (n, size) array}``: signals of the log computed after
+    #: the run from the logged ones (:func:`logged`) instead of evaluated at every tick.
+    derived_signals: dict = field(default_factory=dict)
 
     def subsystem(self, name: str):
         return self.diagram.GetSubsystemByName(name)
@@ -113,12 +116,16 @@ def add_loggers(builder, signals: dict, period: float) -> dict:
 
 
 def logged(closed_loop: ClosedLoop, context) -> dict:
-    """The logs as arrays: ``{"t": (n,), signal: (n, size)}`` (rows are samples)."""
+    """The logs as arrays: ``{"t": (n,), signal: (n, size)}`` (rows are samples), with the
+    loop's :attr:`ClosedLoop.derived_signals` computed from them."""
     data = {}
     for signal, (logger, start, size) in closed_loop.loggers.items():
         log = logger.FindLog(context)
         data.setdefault("t", log.sample_times().copy())
         data[signal] = log.data()[start:start + size].T.copy()
+    if data:
+        for signal, derive in closed_loop.derived_signals.items():
+            data[signal] = derive(data)
     return data
 
 
@@ -135,7 +142,7 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
     called every :data:`PROGRESS_EVERY` steps with the simulated time."""
     simulation = closed_loop.setup.simulation
     simulator = Simulator(closed_loop.diagram)
-    ApplySimulatorConfig(simulation.simulator_config(), simulator)
+    ApplySimulatorConfig(simulation.simulator_config(closed_loop.setup.period), simulator)
     plant = closed_loop.plant
     source = closed_loop.subsystem("trajectory_source")
     controller = closed_loop.subsystem("controller")
@@ -144,14 +151,28 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
     demand_port = controller.GetOutputPort("demanded_actuation")
     max_error, max_torque = simulation.max_joint_error_rad, simulation.max_torque_Nm
     steps = [0]
+    # The monitor is called at every step with the Simulator's root context: its
+    # subsystems' contexts are looked up once per root context, not at every call.
+    contexts = {}
+
+    def subcontexts(root_context):
+        key = id(root_context)
+        found = contexts.get(key)
+        if found is None or found[0] is not root_context:
+            found = (root_context, *(system.GetMyContextFromRoot(root_context)
+                                     for system in (controller, plant, source)))
+            contexts.clear()
+            contexts[key] = found
+        return found[1:]
 
     def monitor(root_context):
         if stop_requested is not None:
             reason = stop_requested()
             if reason:
                 return EventStatus.Failed(None, reason)
-        demand = demand_port.Eval(controller.GetMyContextFromRoot(root_context))
-        peak = max(abs(float(demand[0])), abs(float(demand[1])))
+        controller_context, plant_context, source_context = subcontexts(root_context)
+        demand0, demand1 = demand_port.Eval(controller_context).tolist()
+        peak = max(abs(demand0), abs(demand1))
         if not peak <= max_torque:
             return EventStatus.Failed(None, f"torque demand {peak:.3g} N·m exceeds "
                                       f"simulation.max_torque_Nm = {max_torque:.3g} N·m")
@@ -160,8 +181,8 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
             progress(root_context.get_time())
         if steps[0] % MONITOR_TRACKING_EVERY:  # the tracking check evaluates the references
             return EventStatus.Succeeded()
-        q = joint_port.Eval(plant.GetMyContextFromRoot(root_context))
-        q_d = desired_port.Eval(source.GetMyContextFromRoot(root_context))
+        q = joint_port.Eval(plant_context).tolist()
+        q_d = desired_port.Eval(source_context).tolist()
         error = max(abs(wrap_angle(q_d[0] - q[0])), abs(wrap_angle(q_d[1] - q[1])))
         if not error <= max_error:
             return EventStatus.Failed(None, f"joint tracking error {error:.3g} rad exceeds "

@@ -220,14 +220,25 @@ class SensorSection:
 class SimulationSection:
     """``duration`` [s]; Drake's integrator (``integrator``, one of :data:`INTEGRATORS`),
     its target ``accuracy`` and ``max_step`` [s] (see :meth:`simulator_config`);
-    divergence guards that stop the run with its log kept: ``max_joint_error_rad``,
-    ``max_torque_Nm``; ``max_steps``: the budget of integrator steps a run may need (see
-    :meth:`check_cost`; default 2,000,000, about 7 minutes at the paper run's speed)."""
+    ``fixed_step``: integrate without error control at steps of one control period
+    instead (opt-in, see :meth:`simulator_config`); divergence guards that stop the run
+    with its log kept: ``max_joint_error_rad``, ``max_torque_Nm``; ``max_steps``: the
+    budget of integrator steps a run may need (see :meth:`check_cost`; default 2,000,000,
+    about 7 minutes at the paper run's speed).
+
+    ``max_step`` defaults to 2 ms, *above* the default 1 ms control period, on purpose:
+    the control events already end a step at every period, and a step limit equal to the
+    period makes the integrator aim at ``t + period``, which time round-off puts one ULP
+    short of the event once ``t`` is large enough (after ``t ≈ 1 s`` at 1 kHz); the gap is
+    then a step of its own (the paper run took about 290 steps of 2e-16 s, 15 % of its
+    derivative evaluations). Every shipped scenario gives the same metrics either way
+    (joint angles within 2e-14 rad)."""
 
     duration: float = 1.6
     integrator: str = "runge_kutta3"
     accuracy: float = 1e-5
-    max_step: float = 1e-3
+    max_step: float = 2e-3
+    fixed_step: bool = False
     max_joint_error_rad: float = 1.0
     max_torque_Nm: float = 1e3
     max_steps: int = 2_000_000
@@ -250,11 +261,18 @@ class SimulationSection:
         check_positive("simulation.max_joint_error_rad", self.max_joint_error_rad, "rad")
         check_positive("simulation.max_torque_Nm", self.max_torque_Nm, "N·m")
         check_integer("simulation.max_steps", self.max_steps, 1, 10**12)
+        if not isinstance(self.fixed_step, bool):
+            raise ScenarioError(f"simulation.fixed_step = {self.fixed_step!r} must be true or "
+                                "false")
 
     def check_cost(self, period: float):
         """Refuse, before anything runs, a run whose cost exceeds the step budget
         ``max_steps`` (at least ``duration / min(max_step, period)`` integrator steps) or
-        whose log cannot fit in half of this machine's available memory."""
+        whose log cannot fit in half of this machine's available memory; refuse
+        ``fixed_step`` without a sampled controller (its step is the control period)."""
+        if self.fixed_step and not period > 0.0:
+            raise ScenarioError("simulation.fixed_step = true needs a sampled controller "
+                                "(controller.period > 0): the step is the control period")
         step = min(self.max_step, period) if period > 0.0 else self.max_step
         steps = self.duration / step
         if steps > self.max_steps:
@@ -273,11 +291,27 @@ class SimulationSection:
                 f"needs about {log_bytes / 2**30:.3g} GiB, more than half of the "
                 f"{available / 2**30:.3g} GiB available on this machine")
 
-    def simulator_config(self) -> SimulatorConfig:
+    def simulator_config(self, period: float = 0.0) -> SimulatorConfig:
         """Drake's ``SimulatorConfig`` of this section (applied with
         ``ApplySimulatorConfig``): error-controlled integration at ``accuracy`` with
         steps of at most ``max_step``; no publishing at every step (the loggers sample at
-        the control period)."""
+        the control period).
+
+        With ``fixed_step`` (``period`` [s], the control period, must then be > 0): the
+        ``integrator`` without error control, one step per control period (the step
+        limit is a hair above the period so that every step ends on the control event,
+        never one ULP short of it). On the paper run RK3 this way is within about 1e-7
+        rad of a tight reference (``make bench`` measures it) at about two thirds of
+        the derivative evaluations."""
+        if self.fixed_step:
+            if not period > 0.0:
+                raise ScenarioError("simulation.fixed_step = true needs the control period "
+                                    "(controller.period > 0)")
+            return SimulatorConfig(integration_scheme=self.integrator,
+                                   max_step_size=period * (1.0 + 1e-6),
+                                   accuracy=self.accuracy, use_error_control=False,
+                                   start_time=0.0, target_realtime_rate=0.0,
+                                   publish_every_time_step=False)
         return SimulatorConfig(integration_scheme=self.integrator,
                                max_step_size=self.max_step, accuracy=self.accuracy,
                                use_error_control=True, start_time=0.0,
