@@ -72,9 +72,11 @@ def FiveBarPlant_(T):
                 2, 2, 0)
             self._actuation = self.DeclareVectorInputPort("actuation", 2)
             self._is_float = T is float
-            self.DeclareVectorOutputPort("joint_state", 4, self._calc_joint_state,
-                                         prerequisites_of_calc={self.xc_ticket()})
+            self._joint_state = self.DeclareVectorOutputPort(
+                "joint_state", 4, self._calc_joint_state,
+                prerequisites_of_calc={self.xc_ticket()})
             self.DeclareStateOutputPort("end_effector_state", state_index)
+            # From the joint state (cached by Drake): one inverse geometry per state for both.
             self.DeclareVectorOutputPort("assembly_mode", 1, self._calc_assembly_mode,
                                          prerequisites_of_calc={self.xc_ticket()})
 
@@ -109,8 +111,7 @@ def FiveBarPlant_(T):
             tau = self._actuation.Eval(context).tolist()
             x_ddot = self.robot_in(context).forward_dynamics(s[:2], s[2:], tau,
                                                              type1_margin=self.type1_margin)
-            derivatives.get_mutable_vector().SetFromVector(
-                np.array([s[2], s[3], x_ddot[0], x_ddot[1]]))
+            derivatives.SetFromVector(np.array([s[2], s[3], x_ddot[0], x_ddot[1]]))
 
         def _calc_joint_state(self, context, output):
             s = context.get_continuous_state_vector().CopyToVector().tolist()
@@ -118,8 +119,9 @@ def FiveBarPlant_(T):
             output.SetFromVector(np.array(q + q_dot))
 
         def _calc_assembly_mode(self, context, output):
-            s = context.get_continuous_state_vector().CopyToVector().tolist()
-            output.SetFromVector(np.array([float(self.robot.assembly_mode(s[:2]))]))
+            x = context.get_continuous_state_vector().CopyToVector()[:2]
+            q = self._joint_state.Eval(context)[:2]
+            output.SetFromVector(np.array([float(self.robot.assembly_mode(x, q))]))
 
     return Impl
 

@@ -55,6 +55,11 @@ def checked2(vector, name: str):
     """:func:`unpack2` for a public entry point: ``vector`` must have exactly two entries,
     each finite (AutoDiffXd entries by their value); raises ``ValueError`` naming ``name``
     and the values otherwise, so that no NaN reaches the result."""
+    if type(vector) is list and len(vector) == 2:  # the per-step path: two Python floats
+        first, second = vector
+        if type(first) is float and type(second) is float and _isfinite(first) \
+                and _isfinite(second):
+            return first, second
     try:
         count = len(vector)
     except TypeError:

@@ -434,6 +434,27 @@ class FiveBar:
             q.append(atan2(dy, dx) + modes[arm] * acos(cos_elbow))
         return q
 
+    def _joint_directions(self, x0, x1) -> tuple:
+        """``(cos q11, sin q11, cos q21, sin q21)`` of :meth:`inverse_geometry` at ``(x0,
+        x1)`` without its ``atan2`` and ``acos`` (the per-step path of the dynamics, which
+        needs no angle): with ``d = x − A_i1 = r (cos φ, sin φ)`` and the elbow angle
+        ``α = acos(c)``, ``q = φ + w α`` gives ``cos q = (d_x c − w d_y sin α)/r`` and
+        ``sin q = (d_y c + w d_x sin α)/r``, ``sin α = √(1 − c²) ≥ 0``. Same reach check
+        and message as the inverse geometry; scalar-generic."""
+        out = []
+        for arm, (ax, ay, l1, l2, inner, outer) in enumerate(self._arm_constants):
+            dx, dy = x0 - ax, x1 - ay
+            r_sq = dx * dx + dy * dy
+            r = sqrt(r_sq)
+            r_value = r if type(r) is float else value_of(r)
+            if not inner < r_value < outer:
+                self._joint_angles((x0, x1))  # raises, naming the point and the arm
+            c = (l1 * l1 + r_sq - l2 * l2) / (2.0 * l1 * r)
+            ws = self.working_mode[arm] * sqrt(1.0 - c * c)
+            out.append((dx * c - dy * ws) / r)
+            out.append((dy * c + dx * ws) / r)
+        return tuple(out)
+
     def forward_geometry_branches(self, q) -> tuple[np.ndarray, np.ndarray, bool]:
         """Both forward-geometry solutions ``(x_plus, x_minus, clamped)``.
 
@@ -509,11 +530,13 @@ class FiveBar:
     def _arm_vectors(self, x0, x1, q0, q1):
         """``(c1, s1, c2, s2, r1x, r1y, r2x, r2y, B11, B22)`` with ``c_i, s_i`` the cosine
         and sine of ``q_i`` and ``r_i = x − E_i`` (eq. 1)."""
-        a1x, a1y, a2x, a2y, l1a, l1b = self._loop_constants
         if type(q0) is float and type(q1) is float:
-            c1, s1, c2, s2 = _cos(q0), _sin(q0), _cos(q1), _sin(q1)
-        else:
-            c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
+            return self._arm_geometry(x0, x1, _cos(q0), _sin(q0), _cos(q1), _sin(q1))
+        return self._arm_geometry(x0, x1, cos(q0), sin(q0), cos(q1), sin(q1))
+
+    def _arm_geometry(self, x0, x1, c1, s1, c2, s2):
+        """:meth:`_arm_vectors` from the cosines and sines of the joint angles."""
+        a1x, a1y, a2x, a2y, l1a, l1b = self._loop_constants
         r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
         r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
         b11 = -l1a * (r1y * c1 - r1x * s1)
@@ -840,8 +863,8 @@ class FiveBar:
         x0, x1 = checked2(x, "end-effector position x [m]")
         xd0, xd1 = checked2(x_dot, "end-effector velocity ẋ [m/s]")
         tau0, tau1 = checked2(tau, "joint torques τ [N·m]")
-        q0, q1 = self._joint_angles((x0, x1))
-        c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_vectors(x0, x1, q0, q1)
+        c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_geometry(
+            x0, x1, *self._joint_directions(x0, x1))
         self._check_type1(b11, b22, (x0, x1), type1_margin)
         # J = −B⁻¹ A (rows), q̇ = J ẋ.
         j11, j12, j21, j22 = -r1x / b11, -r1y / b11, -r2x / b22, -r2y / b22
