@@ -77,6 +77,9 @@ def JointEncoder_(T):
             self._offset_vector = np.concatenate([self.offsets, np.zeros(n)])
             self.DeclareVectorInputPort("joint_state", 2 * n)
             self.is_ideal = self.counts_per_revolution == 0 and self.delay_samples == 0
+            #: The output is the input itself (ideal, no offsets): a diagram may wire the
+            #: input's source straight to the readers of ``measured_joint_state``.
+            self.is_pass_through = self.is_ideal and not self.has_offsets
             if self.is_ideal:
                 self.DeclareVectorOutputPort(
                     "measured_joint_state", 2 * n,

@@ -99,8 +99,8 @@ def FiveBarStateEstimator_(T):
             if not (self.ambiguity_distance >= 0.0 and self.max_anchor_age > 0.0):
                 raise ValueError(f"ambiguity_distance = {ambiguity_distance} m must be ≥ 0 and "
                                  f"max_anchor_age = {max_anchor_age} s > 0")
-            self.DeclareVectorInputPort("measured_joint_state", 4)
-            self.DeclareVectorInputPort("desired_end_effector_state", 4)
+            self._measured = self.DeclareVectorInputPort("measured_joint_state", 4)
+            self._desired = self.DeclareVectorInputPort("desired_end_effector_state", 4)
             tickets = {self.all_input_ports_ticket()}
             if self.period > 0.0:
                 initial = np.zeros(6)
@@ -112,8 +112,7 @@ def FiveBarStateEstimator_(T):
                 tickets |= {self.xd_ticket(), self.time_ticket()}
             self.DeclareVectorOutputPort(
                 "estimated_state", 4,
-                lambda context, output: output.SetFromVector(
-                    self.GetInputPort("measured_joint_state").Eval(context)),
+                lambda context, output: output.SetFromVector(self._measured.Eval(context)),
                 prerequisites_of_calc={self.all_input_ports_ticket()})
             # One evaluation of the estimate per context change, shared by both outputs.
             self._estimate_cache = self.DeclareCacheEntry(
@@ -143,8 +142,8 @@ def FiveBarStateEstimator_(T):
 
         def _estimate(self, context, prediction=None):
             """``[x, y, ẋ, ẏ, mode]`` from the inputs and the remembered estimate."""
-            measured = self.GetInputPort("measured_joint_state").Eval(context).tolist()
-            desired = self.GetInputPort("desired_end_effector_state").Eval(context).tolist()
+            measured = self._measured.Eval(context).tolist()
+            desired = self._desired.Eval(context).tolist()
             kernel_reference = desired[2:]
             if self.period > 0.0:
                 memory = context.get_discrete_state(self._memory).CopyToVector().tolist()
@@ -163,7 +162,7 @@ def FiveBarStateEstimator_(T):
                              separation + 0.0 * x[0]])
 
         def _initialize(self, context, discrete_state):
-            measured = self.GetInputPort("measured_joint_state").Eval(context)
+            measured = self._measured.Eval(context)
             x = self.robot.forward_geometry(measured[:2], self.initial_assembly_mode)
             self._store(context, discrete_state, self._estimate(context, prediction=x))
 

@@ -53,12 +53,15 @@ def FiveBarTrajectorySource_(T):
             time_only = {self.time_ticket()}
             for name, size, index in (("desired_state", 4, 0), ("desired_acceleration", 2, 1),
                                       ("desired_end_effector_state", 4, 2),
-                                      ("desired_end_effector_acceleration", 2, 3),
-                                      ("planned_assembly_mode", 1, 4)):
+                                      ("desired_end_effector_acceleration", 2, 3)):
                 self.DeclareVectorOutputPort(
                     name, size, lambda context, output, i=index:
                     output.SetFromVector(self._values(context)[i]),
                     prerequisites_of_calc=time_only)
+            self.DeclareVectorOutputPort(
+                "planned_assembly_mode", 1, lambda context, output: output.SetFromVector(
+                    [float(self.trajectory.assembly_mode(value_of(context.get_time())))]),
+                prerequisites_of_calc=time_only)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, trajectory=other.trajectory, converter=converter)
@@ -68,8 +71,7 @@ def FiveBarTrajectorySource_(T):
             if t != self._last_time:
                 x, x_dot, x_ddot, q, q_dot, q_ddot = self.trajectory.references(t)
                 self._last_values = (np.concatenate([q, q_dot]), q_ddot,
-                                     np.concatenate([x, x_dot]), x_ddot,
-                                     np.array([float(self.trajectory.assembly_mode(t))]))
+                                     np.concatenate([x, x_dot]), x_ddot)
                 self._last_time = t
             return self._last_values
 

@@ -19,11 +19,19 @@ from __future__ import annotations
 
 import argparse
 import copy
+import time
 import timeit
 
 import numpy as np
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
+from diagrams.campaign import load_campaign
+from diagrams.campaign_worker import run_campaign_row
+from diagrams.five_bar_diagram import build_five_bar_diagram
 from diagrams.simulation import simulate
+from models.config.campaign import CAMPAIGN_DIRECTORY, expand_campaign
 from models.config.scenario import load_scenario
 from models.control.computed_torque import ControlLaw, five_bar_torque, wrap_angle
 from models.mechanisms.five_bar import FiveBar
@@ -78,33 +86,157 @@ def print_table(title: str, results: dict) -> None:
         print(f"{label:<{width}}  {microseconds:7.2f} µs")
 
 
-def bench_simulation(repeats: int = 5) -> dict:
-    scenario = load_scenario()
-    runs = [simulate(scenario) for _ in range(repeats)]
-    best = min(runs, key=lambda r: r.metrics["wall_time_s"])
-    tight = copy.deepcopy(scenario)
-    tight.simulation.accuracy = scenario.simulation.accuracy / 10.0
-    tight.simulation.max_step = scenario.simulation.max_step / 10.0
-    reference = simulate(tight)
-    q, q_ref = best.log["joint_state"][:, :2], reference.log["joint_state"][:, :2]
+# ----------------------------------------------------------------------------- the run
+class HollowBlock(LeafSystem):
+    """A stand-in for one Python block of a loop: the same ports, state and periodic
+    update, every callback empty (derivatives zero, outputs left as allocated; the ports
+    that are state output ports in the block stay state output ports). A Diagram of these
+    wired as the loop (:func:`hollow_diagram`) is the framework's floor: what a tick costs
+    with no block code at all."""
+
+    def __init__(self, block, context):
+        super().__init__()
+        self.set_name(block.get_name())
+        for index in range(block.num_input_ports()):
+            port = block.get_input_port(index)
+            self.DeclareVectorInputPort(port.get_name(), port.size())
+        outputs = [block.get_output_port(i) for i in range(block.num_output_ports())]
+        continuous = block.num_continuous_states()
+        state_index = None
+        self._zero = np.zeros(continuous)
+        if continuous:
+            state_index = self.DeclareContinuousState(BasicVector(np.zeros(continuous)),
+                                                      continuous // 2, continuous // 2, 0)
+        sizes = [context.get_discrete_state(g).size()
+                 for g in range(block.num_discrete_state_groups())]
+        groups = [self.DeclareDiscreteState(size) for size in sizes]
+        if groups:
+            event = block.GetUniquePeriodicDiscreteUpdateAttribute()
+            self.DeclarePeriodicDiscreteUpdateEvent(event.period_sec(), event.offset_sec(),
+                                                    self._nothing)
+        # A sampled law holds each output in a state group of its own (zero-order hold).
+        held = len(groups) == len(outputs) and [p.size() for p in outputs] == sizes
+        for index, port in enumerate(outputs):
+            if held:
+                self.DeclareStateOutputPort(port.get_name(), groups[index])
+            elif state_index is not None and port.get_name() == "end_effector_state":
+                self.DeclareStateOutputPort(port.get_name(), state_index)
+            else:
+                self.DeclareVectorOutputPort(port.get_name(), port.size(), self._nothing)
+
+    def _nothing(self, context, value):
+        pass
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        derivatives.SetFromVector(self._zero)
+
+
+def hollow_diagram(closed_loop):
+    """The Diagram of ``closed_loop`` with every Python block replaced by a
+    :class:`HollowBlock` (Drake's own systems, the multiplexer and the log sink, kept as
+    new copies), wired the same way."""
+    diagram = closed_loop.diagram
+    context = diagram.CreateDefaultContext()
+    builder = DiagramBuilder()
+    copies = {}
+    for system in diagram.GetSystems():
+        if isinstance(system, Multiplexer):
+            copy_ = Multiplexer([system.get_input_port(i).size()
+                                 for i in range(system.num_input_ports())])
+        elif isinstance(system, VectorLogSink):
+            copy_ = VectorLogSink(system.get_input_port().size(),
+                                  closed_loop.setup.log_period)
+        else:
+            copy_ = HollowBlock(system, system.GetMyContextFromRoot(context))
+        copies[system.get_name()] = builder.AddNamedSystem(system.get_name(), copy_)
+    for (reader, input_index), (writer, output_index) in diagram.connection_map().items():
+        builder.Connect(copies[writer.get_name()].get_output_port(output_index),
+                        copies[reader.get_name()].get_input_port(input_index))
+    return builder.Build()
+
+
+def _advance_seconds(diagram, duration: float, config) -> tuple[float, float, object]:
+    """``(wall, CPU)`` seconds of ``Simulator.AdvanceTo(duration)`` on ``diagram`` with
+    ``config``, and the Simulator."""
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(config, simulator)
+    wall, cpu = time.perf_counter(), time.process_time()
+    simulator.Initialize()
+    simulator.AdvanceTo(duration)
+    return time.perf_counter() - wall, time.process_time() - cpu, simulator
+
+
+def _joint_difference(log, reference) -> float:
+    q, q_ref = log["joint_state"][:, :2], reference["joint_state"][:, :2]
     n = min(len(q), len(q_ref))
-    difference = np.max(np.abs(np.vectorize(wrap_angle)(q[:n] - q_ref[:n])))
-    return {
-        "wall_time_s": best.metrics["wall_time_s"],
-        "median_wall_time_s": float(np.median([r.metrics["wall_time_s"] for r in runs])),
-        "real_time_factor": best.metrics["real_time_factor"],
-        "integrator_steps": best.extras["integrator_steps"],
-        "tight_integrator_steps": reference.extras["integrator_steps"],
-        "joint_difference_vs_tight_rad": float(difference),
-        "success": best.metrics["success"],
-    }
+    return float(np.max(np.abs(np.vectorize(wrap_angle)(q[:n] - q_ref[:n]))))
+
+
+def bench_campaign(runs: int) -> dict:
+    """Runs per CPU second of :func:`diagrams.campaign_worker.run_campaign_row` (one core,
+    this process, the worker's plan memo) on the first ``runs`` runs of
+    ``paper_robustness`` (robust, classical and PD in turn)."""
+    campaign = load_campaign(CAMPAIGN_DIRECTORY / "paper_robustness.yaml")
+    planned = expand_campaign(campaign)[:runs]
+    cpu = time.process_time()
+    for run in planned:
+        run_campaign_row(run)
+    cpu = time.process_time() - cpu
+    return {"campaign_runs": len(planned), "campaign_cpu_s": cpu,
+            "campaign_runs_per_cpu_second": len(planned) / cpu}
+
+
+def bench_simulation(repeats: int = 5, campaign_runs: int = 12) -> dict:
+    """The default scenario: real-time factor (best of ``repeats``, wall and CPU time of
+    ``AdvanceTo``), interleaved with the same Diagram of hollow blocks (the floor) and
+    with the opt-in fixed-step integrator; accuracy of both against a runge_kutta5 run at
+    accuracy 1e-9 (max joint-angle difference over the logged samples); campaign
+    throughput (:func:`bench_campaign`)."""
+    setup = load_scenario().validate()
+    duration = setup.simulation.duration
+    fixed = copy.deepcopy(setup.scenario)
+    fixed.simulation.fixed_step = True
+    fixed_setup = fixed.validate()
+    reference = copy.deepcopy(setup.scenario)
+    reference.simulation.integrator, reference.simulation.accuracy = "runge_kutta5", 1e-9
+    config = setup.simulation.simulator_config(setup.period)
+    floor = hollow_diagram(build_five_bar_diagram(setup))
+    times = {"default": [], "floor": [], "fixed_step": []}
+    for _ in range(repeats):
+        times["default"].append(_advance_seconds(build_five_bar_diagram(setup).diagram,
+                                                 duration, config)[:2])
+        times["floor"].append(_advance_seconds(floor, duration, config)[:2])
+        fixed_config = fixed_setup.simulation.simulator_config(setup.period)
+        times["fixed_step"].append(_advance_seconds(build_five_bar_diagram(fixed_setup).diagram,
+                                                    duration, fixed_config)[:2])
+    default, fixed_run = simulate(setup), simulate(fixed_setup)
+    tight = simulate(reference.validate())
+    result = {}
+    for name, samples in times.items():
+        wall, cpu = min(w for w, _ in samples), min(c for _, c in samples)
+        result[f"{name}_real_time_factor"] = duration / wall
+        result[f"{name}_real_time_factor_cpu"] = duration / cpu
+        result[f"{name}_us_per_tick"] = cpu / (duration / setup.period) * 1e6
+    result.update({
+        "integrator_steps": default.extras["integrator_steps"],
+        "fixed_step_integrator_steps": fixed_run.extras["integrator_steps"],
+        "reference_integrator_steps": tight.extras["integrator_steps"],
+        "joint_difference_vs_reference_rad": _joint_difference(default.log, tight.log),
+        "fixed_step_joint_difference_vs_reference_rad": _joint_difference(fixed_run.log,
+                                                                          tight.log),
+        "success": default.metrics["success"] and fixed_run.metrics["success"],
+    })
+    if campaign_runs > 0:
+        result.update(bench_campaign(campaign_runs))
+    return result
 
 
 def print_simulation(result: dict) -> None:
-    print("\ndefault scenario (1.6 s simulated, 1 kHz control), best of the runs")
-    print("-" * 48)
+    print("\ndefault scenario (1.6 s simulated, 1 kHz control): best of the runs, "
+          "interleaved with its floor and the fixed-step run")
+    print("-" * 64)
     for key, value in result.items():
-        print(f"{key:34s} {value:.4g}" if isinstance(value, float) else f"{key:34s} {value}")
+        print(f"{key:46s} {value:.4g}" if isinstance(value, float) else f"{key:46s} {value}")
 
 
 def main(argv=None) -> int:
@@ -114,11 +246,13 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=7, help="repeats (best is kept)")
     parser.add_argument("--simulation-repeats", type=int, default=5,
                         help="runs of the default scenario (best is kept); 0 skips it")
+    parser.add_argument("--campaign-runs", type=int, default=12,
+                        help="runs of paper_robustness timed for the throughput; 0 skips it")
     args = parser.parse_args(argv)
     print_table("models (per call, floats)", bench_models(number=args.number,
                                                            repeat=args.repeat))
     if args.simulation_repeats > 0:
-        print_simulation(bench_simulation(args.simulation_repeats))
+        print_simulation(bench_simulation(args.simulation_repeats, args.campaign_runs))
     return 0
 
 

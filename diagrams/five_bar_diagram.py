@@ -46,10 +46,15 @@ def loop_signals(plant_name: str, diagnostics=("sigma", "sigma_s")) -> dict:
     }
 
 
+#: Signals of the log computed after the run from the logged ones (:func:`derived_signals`)
+#: rather than evaluated at every tick only to be logged; the blocks keep their ports.
+DERIVED_SIGNALS = ("assembly_mode", "planned_assembly_mode")
+
 #: Logged signals of the five-bar's loop: name → (subsystem, output port); those of the
 #: crossing validator and supervisor only when they are in the loop.
 LOGGED_SIGNALS = {
-    **loop_signals(PLANT_NAME),
+    **{name: port for name, port in loop_signals(PLANT_NAME).items()
+       if name not in DERIVED_SIGNALS},
     "crossing_validated": ("crossing_validator", "crossing_validated"),
     "validated_assembly_mode": ("crossing_validator", "validated_assembly_mode"),
     "validation_confidence": ("crossing_validator", "confidence"),
@@ -146,7 +151,10 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
                   if setup.scenario.supervisor.validation else None)
     connect_five_bar_loop(builder, source=source, plant=plant, encoder=encoder,
                           estimator=estimator, controller=controller, supervisor=supervisor)
-    loggers = add_loggers(builder, LOGGED_SIGNALS if log_signals else {},
+    signals = dict(LOGGED_SIGNALS)
+    if encoder.is_pass_through:  # what the encoder would copy (see connect_five_bar_loop)
+        signals["measured_joint_state"] = (PLANT_NAME, "joint_state")
+    loggers = add_loggers(builder, signals if log_signals else {},
                           log_period or setup.log_period)
     if visualize:
         meshcat = add_closed_loop_visualizer(builder, setup=setup, plant=plant,
@@ -154,7 +162,26 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
     diagram = builder.Build()
     diagram.set_name(f"five_bar_closed_loop[{setup.name}]")
     return ClosedLoop(diagram=diagram, setup=setup, plant_name=PLANT_NAME, loggers=loggers,
-                      meshcat=meshcat)
+                      meshcat=meshcat, derived_signals=derived_signals(setup))
+
+
+def derived_signals(setup: ScenarioSetup) -> dict:
+    """The :data:`DERIVED_SIGNALS` as functions of the log (see
+    :attr:`diagrams.closed_loop.ClosedLoop.derived_signals`), the same values the ports
+    give: the plant's ``assembly_mode`` ``sign det A`` of the logged end-effector and
+    joint state, the source's ``planned_assembly_mode`` the plan's at the sample times."""
+    robot, trajectory = setup.robot, setup.trajectory
+
+    def assembly_mode(log):
+        x, q = log["end_effector_state"][:, :2], log["joint_state"][:, :2]
+        return np.array([float(robot.assembly_mode(p, angles)) for p, angles in zip(
+            x, q, strict=True)]).reshape(-1, 1)
+
+    def planned_assembly_mode(log):
+        return np.array([float(trajectory.assembly_mode(t))
+                         for t in log["t"].tolist()]).reshape(-1, 1)
+
+    return {"assembly_mode": assembly_mode, "planned_assembly_mode": planned_assembly_mode}
 
 
 def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controller):
@@ -191,19 +218,25 @@ def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, control
     A ``supervisor`` (:class:`blocks.crossing_supervisor.CrossingSupervisor`) sits between
     the references and the end-effector estimate on one side and the controller on the
     other (it also reads the measured joints).
+
+    Pure copies are wired around (same values, one Python call a tick less each): the
+    readers of the encoder's ``measured_joint_state`` read the plant's ``joint_state``
+    when the encoder is ideal without offsets (``JointEncoder.is_pass_through``), and the
+    controller's ``estimated_state`` (the estimator's copy of its measured joints) reads
+    the measured joint state itself.
     """
     connect = builder.Connect
     connect(plant.GetOutputPort("joint_state"), encoder.GetInputPort("joint_state"))
-    connect(encoder.GetOutputPort("measured_joint_state"),
-            estimator.GetInputPort("measured_joint_state"))
+    measured = (plant.GetOutputPort("joint_state") if encoder.is_pass_through
+                else encoder.GetOutputPort("measured_joint_state"))
+    connect(measured, estimator.GetInputPort("measured_joint_state"))
     connect(source.GetOutputPort("desired_end_effector_state"),
             estimator.GetInputPort("desired_end_effector_state"))
-    connect(estimator.GetOutputPort("estimated_state"), controller.GetInputPort("estimated_state"))
+    connect(measured, controller.GetInputPort("estimated_state"))
     references = source if supervisor is None else supervisor
     end_effector = estimator if supervisor is None else supervisor
     if supervisor is not None:
-        connect(encoder.GetOutputPort("measured_joint_state"),
-                supervisor.GetInputPort("measured_joint_state"))
+        connect(measured, supervisor.GetInputPort("measured_joint_state"))
         connect(estimator.GetOutputPort("estimated_end_effector_state"),
                 supervisor.GetInputPort("estimated_end_effector_state"))
         for name in ("desired_state", "desired_acceleration"):
