@@ -24,9 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
+from diagrams.campaign import load_campaign
 from diagrams.mechanisms import load_scenario_file
 from diagrams.simulation import simulate
-from models.config.campaign import expand_campaign, load_campaign
+from models.config.campaign import expand_campaign
 
 
 def run_one(run_id: str, scenario_yaml: str, parameters: dict) -> dict:
