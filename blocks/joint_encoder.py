@@ -75,7 +75,7 @@ def JointEncoder_(T):
                 raise ValueError(f"offsets = {offsets} must be {n} finite angles [rad]")
             self.has_offsets = any(v != 0.0 for v in self.offsets)
             self._offset_vector = np.concatenate([self.offsets, np.zeros(n)])
-            self.DeclareVectorInputPort("joint_state", 2 * n)
+            self._input = self.DeclareVectorInputPort("joint_state", 2 * n)
             self.is_ideal = self.counts_per_revolution == 0 and self.delay_samples == 0
             #: The output is the input itself (ideal, no offsets): a diagram may wire the
             #: input's source straight to the readers of ``measured_joint_state``.
@@ -116,31 +116,33 @@ def JointEncoder_(T):
             """``[q + offsets; q̇]`` (the input itself when every offset is 0)."""
             return joint_state + self._offset_vector if self.has_offsets else joint_state
 
-        def _sample(self, context):
-            sample = self._offset(self.get_input_port().Eval(context))
-            n = self.num_joints
-            return np.concatenate([quantize_angles(sample[:n], self.counts_per_revolution),
-                                   sample[n:]])
+        def _sample(self, context) -> list:
+            """``[quantized q + offsets; q̇]`` of the input, as a list of scalars."""
+            sample = self._offset(self._input.Eval(context)).tolist()
+            n, counts = self.num_joints, self.counts_per_revolution
+            angles = quantize_angles(sample[:n], counts).tolist() if counts else sample[:n]
+            return angles + sample[n:]
 
         def _fill(self, context, discrete_state):
             discrete_state.set_value(np.tile(self._sample(context), self.delay_samples + 1))
 
         def _shift(self, context, discrete_state):
-            buffer = context.get_discrete_state(self._buffer).CopyToVector()
+            buffer = context.get_discrete_state(self._buffer).CopyToVector().tolist()
             width = 2 * self.num_joints
-            discrete_state.set_value(np.concatenate([self._sample(context), buffer[:-width]]))
+            discrete_state.set_value(np.array(self._sample(context) + buffer[:-width]))
 
         def _calc_measured(self, context, output):
-            buffer = context.get_discrete_state(self._buffer).CopyToVector()
+            buffer = context.get_discrete_state(self._buffer).CopyToVector().tolist()
             d, n = self.delay_samples, self.num_joints
             width = 2 * n
             newest = self._sample(context) if d == 0 else buffer[width * (d - 1):width * d]
             previous = buffer[width * d:width * (d + 1)]
             if self.counts_per_revolution > 0:
-                velocity = (newest[:n] - previous[:n]) / self.period
+                velocity = [(a - b) / self.period for a, b in zip(newest[:n], previous[:n],
+                                                                  strict=True)]
             else:
                 velocity = newest[n:]
-            output.SetFromVector(np.concatenate([newest[:n], velocity]))
+            output.SetFromVector(np.array(newest[:n] + velocity))
 
     return Impl
 

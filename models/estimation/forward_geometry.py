@@ -94,5 +94,7 @@ def quantize_angles(q, counts_per_revolution: int):
     """Encoder quantization: ``Δ round(q/Δ)`` with ``Δ = 2π/counts`` (0 counts = ideal)."""
     if counts_per_revolution == 0:
         return q
-    step = 2.0 * np.pi / counts_per_revolution
-    return np.array([step * np.round(value_of(v) / step) + 0.0 * v for v in q])
+    step = 2.0 * math.pi / counts_per_revolution
+    # round() is NumPy's round half to even, exact as an integer; on Python floats it is
+    # ten times faster than np.round on a scalar.
+    return np.array([step * round(value_of(v) / step) + 0.0 * v for v in q])
