@@ -159,8 +159,9 @@ def test_every_unsuccessful_run_says_why(overrides, failure, tmp_path, capsys):
 
 @pytest.mark.slow
 def test_long_runs_report_progress_unless_quiet(tmp_path):
+    # Long enough to last more than diagrams.run.PROGRESS_INTERVAL (2 s) at ~10× real time.
     argv = ["--out", str(tmp_path / "a"), "--no-figures", "--no-replay", "--set",
-            "simulation.duration=12"]
+            "simulation.duration=40"]
     loud = subprocess.run([sys.executable, "-m", "diagrams.run", *argv], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)
     quiet = subprocess.run([sys.executable, "-m", "diagrams.run", *argv[:1],

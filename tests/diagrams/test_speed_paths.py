@@ -1,0 +1,109 @@
+"""The per-tick shortcuts of issue 16 give the values of the code they stand for: the
+dynamics' cos q, sin q without the inverse geometry's angles, the signals derived after
+the run instead of logged from their ports, the pass-through wiring, and the opt-in
+fixed-step integrator."""
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import AutoDiffXd
+
+from blocks.five_bar_plant import FiveBarPlant
+from blocks.joint_encoder import JointEncoder
+from diagrams.closed_loop import configure_simulator
+from diagrams.five_bar_diagram import DERIVED_SIGNALS, LOGGED_SIGNALS, build_five_bar_diagram
+from diagrams.simulation import simulate
+from models.config.scenario import ScenarioError, load_scenario
+from models.mechanisms.five_bar import FiveBar
+from models.scalar import value_of
+
+ROBOTS = {"paper": FiveBar.paper_prototype(), "vertical": FiveBar.vertical_prototype()}
+
+
+def _reachable_states(robot, count, rng):
+    (a1x, _), (a2x, _) = robot.base_joints
+    reach = max(robot.proximal_lengths) + max(robot.distal_lengths)
+    states = []
+    while len(states) < count:
+        x = np.array([rng.uniform(a1x - reach, a2x + reach), rng.uniform(0.005, reach)])
+        if robot.is_reachable(x) and robot.type1_proximity(x) > 1e-2:
+            states.append((x, rng.normal(scale=0.3, size=2), rng.normal(scale=1.0, size=2)))
+    return states
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_joint_directions_are_the_cosines_and_sines_of_the_inverse_geometry(name):
+    robot = ROBOTS[name]
+    for x, _, _ in _reachable_states(robot, 300, np.random.default_rng(16)):
+        q = robot.inverse_geometry(x)
+        expected = [np.cos(q[0]), np.sin(q[0]), np.cos(q[1]), np.sin(q[1])]
+        np.testing.assert_allclose(robot._joint_directions(*x.tolist()), expected,
+                                   rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_forward_dynamics_on_floats_and_autodiff_agree(name):
+    robot = ROBOTS[name]
+    for x, x_dot, tau in _reachable_states(robot, 100, np.random.default_rng(17)):
+        on_floats = robot.forward_dynamics(x.tolist(), x_dot.tolist(), tau.tolist())
+        generic = robot.forward_dynamics(*(np.array([AutoDiffXd(v) for v in vector])
+                                           for vector in (x, x_dot, tau)))
+        scale = max(1.0, float(np.max(np.abs(on_floats))))
+        np.testing.assert_allclose([value_of(v) for v in generic], on_floats, rtol=0.0,
+                                   atol=1e-12 * scale)
+
+
+def test_out_of_reach_is_still_refused_by_the_dynamics():
+    with pytest.raises(ValueError, match="out of reach of arm"):
+        ROBOTS["paper"].forward_dynamics([0.0, 0.5], [0.0, 0.0], [0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    return simulate(load_scenario(data="simulation: {duration: 0.6}\n").validate())
+
+
+def test_derived_signals_equal_the_ports_they_replace(paper_run):
+    assert not set(DERIVED_SIGNALS) & set(LOGGED_SIGNALS)
+    log, setup = paper_run.log, paper_run.setup
+    plant = FiveBarPlant(robot=setup.robot)
+    context = plant.CreateDefaultContext()
+    source = paper_run.closed_loop.subsystem("trajectory_source")
+    source_context = source.CreateDefaultContext()
+    modes = []
+    for t, state in zip(log["t"], log["end_effector_state"], strict=True):
+        context.SetContinuousState(state)
+        source_context.SetTime(t)
+        modes.append((plant.GetOutputPort("assembly_mode").Eval(context)[0],
+                      source.GetOutputPort("planned_assembly_mode").Eval(source_context)[0]))
+    np.testing.assert_array_equal(log["assembly_mode"][:, 0], [m for m, _ in modes])
+    np.testing.assert_array_equal(log["planned_assembly_mode"][:, 0], [p for _, p in modes])
+    assert set(np.unique(log["assembly_mode"])) == {-1.0, 1.0}  # it crossed
+
+
+def test_an_ideal_encoder_is_wired_around_and_logs_the_joint_state(paper_run):
+    np.testing.assert_array_equal(paper_run.log["measured_joint_state"],
+                                  paper_run.log["joint_state"])
+    assert JointEncoder().is_pass_through
+    assert not JointEncoder(offsets=(1e-3, 0.0)).is_pass_through
+    assert not JointEncoder(counts_per_revolution=4096).is_pass_through
+
+
+def test_fixed_step_integrates_at_the_control_period():
+    scenario = load_scenario(data="simulation: {fixed_step: true, duration: 0.2}\n")
+    setup = scenario.validate()
+    config = setup.simulation.simulator_config(setup.period)
+    assert not config.use_error_control
+    assert config.max_step_size == pytest.approx(setup.period, rel=1e-5)
+    simulator = configure_simulator(build_five_bar_diagram(setup))
+    simulator.AdvanceTo(0.2)
+    assert simulator.get_integrator().get_num_steps_taken() == 200  # one per period
+
+
+@pytest.mark.parametrize("text, message", [
+    ("simulation: {fixed_step: 1}\n", r"simulation\.fixed_step = 1 must be true or false"),
+    ("controller: {period: 0.0}\nsimulation: {fixed_step: true}\n",
+     r"simulation\.fixed_step = true needs a sampled controller"),
+])
+def test_fixed_step_is_checked(text, message):
+    with pytest.raises(ScenarioError, match=message):
+        load_scenario(data=text).validate()
