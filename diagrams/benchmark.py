@@ -103,7 +103,6 @@ class HollowBlock(LeafSystem):
         outputs = [block.get_output_port(i) for i in range(block.num_output_ports())]
         continuous = block.num_continuous_states()
         state_index = None
-        self._zero = np.zeros(continuous)
         if continuous:
             state_index = self.DeclareContinuousState(BasicVector(np.zeros(continuous)),
                                                       continuous // 2, continuous // 2, 0)
@@ -127,6 +126,15 @@ class HollowBlock(LeafSystem):
     def _nothing(self, context, value):
         pass
 
+
+class HollowPlant(HollowBlock):
+    """A :class:`HollowBlock` with continuous state: its derivatives are zero (a separate
+    class, so that the stateless stand-ins are not called for derivatives either)."""
+
+    def __init__(self, block, context):
+        super().__init__(block, context)
+        self._zero = np.zeros(block.num_continuous_states())
+
     def DoCalcTimeDerivatives(self, context, derivatives):
         derivatives.SetFromVector(self._zero)
 
@@ -147,7 +155,8 @@ def hollow_diagram(closed_loop):
             copy_ = VectorLogSink(system.get_input_port().size(),
                                   closed_loop.setup.log_period)
         else:
-            copy_ = HollowBlock(system, system.GetMyContextFromRoot(context))
+            hollow = HollowPlant if system.num_continuous_states() else HollowBlock
+            copy_ = hollow(system, system.GetMyContextFromRoot(context))
         copies[system.get_name()] = builder.AddNamedSystem(system.get_name(), copy_)
     for (reader, input_index), (writer, output_index) in diagram.connection_map().items():
         builder.Connect(copies[writer.get_name()].get_output_port(output_index),

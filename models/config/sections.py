@@ -300,9 +300,9 @@ class SimulationSection:
         With ``fixed_step`` (``period`` [s], the control period, must then be > 0): the
         ``integrator`` without error control, one step per control period (the step
         limit is a hair above the period so that every step ends on the control event,
-        never one ULP short of it). On the paper run RK3 this way is within about 1e-7
-        rad of a tight reference (``make bench`` measures it) at about two thirds of
-        the derivative evaluations."""
+        never one ULP short of it). On the paper run RK3 this way takes 1600 steps
+        instead of 1685 and stays within 5e-7 rad of a runge_kutta5 run at accuracy
+        1e-9, as the default does (``make bench`` measures both)."""
         if self.fixed_step:
             if not period > 0.0:
                 raise ScenarioError("simulation.fixed_step = true needs the control period "
