@@ -112,12 +112,14 @@ def normalize_failure(failure: str) -> str:
     """A failure text with its numbers replaced by ``#`` and the time prefix removed, so
     that runs failing the same way are counted together (e.g. ``torque demand # N·m
     exceeds simulation.max_torque_Nm = # N·m``, also when the Simulator wraps a monitor's
-    message; whitespace runs collapsed). Numbers that name something are kept."""
+    message; whitespace runs collapsed, and dropped inside brackets, where NumPy pads
+    printed arrays to the widest entry). Numbers that name something are kept."""
     text = re.sub(r"^stopped at t = \S+ s: ", "", failure.strip())
     text = re.sub(r"^Simulator stopped at time \S+ because System failed with message: ", "",
                   text).strip().strip('"')
     text = re.sub(r"\s+", " ", text)
     text = _NUMBER.sub(lambda m: m.group(0) if _inside_word(text, m) else "#", text)
+    text = re.sub(r"\[ ", "[", re.sub(r" \]", "]", text))
     return text[:160]
 
 

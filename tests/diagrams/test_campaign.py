@@ -460,6 +460,8 @@ def test_rerun_into_a_finished_output_is_refused_unless_overwrite(tmp_path, caps
      "point x = (#, #) m is out of reach of arm #: its distance # m to A11 lies outside"),
     ("stopped at t = 0.35 s: Type 1 singularity (workspace boundary) at x = [0.01    0.2] m",
      "Type 1 singularity (workspace boundary) at x = [# #] m"),
+    ("stopped at t = 0.88 s: Type 1 singularity (workspace boundary) at x = [-0.0053  0.17 ] m",
+     "Type 1 singularity (workspace boundary) at x = [# #] m"),  # NumPy's padding dropped
     ("invalid scenario: controller.epsilon = 0.6 must be in (0, 0.5)",
      "invalid scenario: controller.epsilon = # must be in (#, #)"),
 ])
