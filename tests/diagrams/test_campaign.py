@@ -88,7 +88,7 @@ def test_shipped_campaigns_load_and_expand_as_documented(path):
     expanded = expand_campaign(campaign)
     samples, points, expected_kinds, mechanism = SHIPPED_EXPECTED[path.stem]
     assert campaign.runs == samples and campaign.kinds == expected_kinds
-    assert len(expanded) == samples * points * len(expected_kinds)
+    assert len(expanded) == samples * points * max(1, len(expected_kinds))
     assert [run.run_id for run in expanded] == [f"{i:04d}" for i in range(len(expanded))]
     nominal = load_scenario().robot
     for run in expanded:
@@ -461,6 +461,8 @@ def test_rerun_into_a_finished_output_is_refused_unless_overwrite(tmp_path, caps
      "point x = (#, #) m is out of reach of arm #: its distance # m to A11 lies outside"),
     ("stopped at t = 0.35 s: Type 1 singularity (workspace boundary) at x = [0.01    0.2] m",
      "Type 1 singularity (workspace boundary) at x = [# #] m"),
+    ("stopped at t = 0.88 s: Type 1 singularity (workspace boundary) at x = [-0.0053  0.17 ] m",
+     "Type 1 singularity (workspace boundary) at x = [# #] m"),  # NumPy's padding dropped
     ("invalid scenario: controller.epsilon = 0.6 must be in (0, 0.5)",
      "invalid scenario: controller.epsilon = # must be in (#, #)"),
 ])
