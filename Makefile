@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(PY) -m diagrams.run --out out
+	$(PY) -m diagrams.run --out out --overwrite
 
 test: $(STAMP)
 	$(PY) -m ruff check .
