@@ -2,13 +2,21 @@
 
 from __future__ import annotations
 
+from math import isfinite
+
 import numpy as np
-from pydrake.systems.framework import BasicVector_, LeafSystem_
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (
+    BasicVector_,
+    LeafSystem_,
+    NumericParameterIndex,
+    ValueProducer,
+)
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from blocks.scalar_types import SCALAR_TYPES
 from models.mechanisms.five_bar import FiveBar
-from models.scalar import value_of
+from models.scalar import checked2, value_of
 
 
 @TemplateSystem.define("FiveBarPlant_", T_list=SCALAR_TYPES)
@@ -64,14 +72,22 @@ def FiveBarPlant_(T):
             self.initial_end_effector_position = tuple(float(v) for v in
                                                        initial_end_effector_position)
             self.robot.inverse_geometry(self.initial_end_effector_position)  # reachable?
-            self._robot_for = {}
             self._parameter_index = self.DeclareNumericParameter(
                 BasicVector_[T](self.robot.dynamic_parameter_vector()))
+            # The robot of the context's parameters, rebuilt only when they change.
+            self._robot_cache = self.DeclareCacheEntry(
+                description="the robot with the context's dynamic parameters",
+                value_producer=ValueProducer(
+                    allocate=lambda: AbstractValue.Make(self.robot),
+                    calc=lambda context, value: value.set_value(self._robot_of(context))),
+                prerequisites_of_calc={
+                    self.numeric_parameter_ticket(NumericParameterIndex(self._parameter_index))})
             state_index = self.DeclareContinuousState(
                 BasicVector_[T](np.array([*self.initial_end_effector_position, 0.0, 0.0])),
                 2, 2, 0)
             self._actuation = self.DeclareVectorInputPort("actuation", 2)
             self._is_float = T is float
+            self._default_parameters = self.robot.dynamic_parameter_vector().tolist()
             self._joint_state = self.DeclareVectorOutputPort(
                 "joint_state", 4, self._calc_joint_state,
                 prerequisites_of_calc={self.xc_ticket()})
@@ -87,18 +103,16 @@ def FiveBarPlant_(T):
 
         # ------------------------------------------------------------- helpers
         def robot_in(self, context) -> FiveBar:
-            """The robot with the context's dynamic parameters (cached by value)."""
-            parameters = context.get_numeric_parameter(self._parameter_index)
-            if self._is_float:
-                key = parameters.get_value().tobytes()  # a view: no copy on floats
-            else:
-                key = tuple(value_of(v) for v in parameters.CopyToVector())
-            robot = self._robot_for.get(key)
-            if robot is None:
-                values = (np.frombuffer(key).tolist() if self._is_float else key)
-                robot = self.robot.with_dynamic_parameters(values)
-                self._robot_for = {key: robot}
-            return robot
+            """The robot with the context's dynamic parameters (a Drake cache entry that
+            depends on them only)."""
+            return self._robot_cache.Eval(context)
+
+        def _robot_of(self, context) -> FiveBar:
+            values = [value_of(v) for v in
+                      context.get_numeric_parameter(self._parameter_index).CopyToVector()]
+            if values == self._default_parameters:
+                return self.robot
+            return self.robot.with_dynamic_parameters(values)
 
         def SetEndEffectorState(self, context, position, velocity=(0.0, 0.0)):
             """Set the continuous state from an end-effector point [m] and velocity [m/s]."""
@@ -107,11 +121,14 @@ def FiveBarPlant_(T):
 
         # ------------------------------------------------------------- dynamics
         def DoCalcTimeDerivatives(self, context, derivatives):
-            s = context.get_continuous_state_vector().CopyToVector().tolist()
-            tau = self._actuation.Eval(context).tolist()
-            x_ddot = self.robot_in(context).forward_dynamics(s[:2], s[2:], tau,
-                                                             type1_margin=self.type1_margin)
-            derivatives.SetFromVector(np.array([s[2], s[3], x_ddot[0], x_ddot[1]]))
+            x0, x1, xd0, xd1 = context.get_continuous_state_vector().CopyToVector().tolist()
+            tau0, tau1 = self._actuation.Eval(context).tolist()
+            if not (self._is_float and isfinite(tau0) and isfinite(tau1)):
+                tau0, tau1 = checked2([tau0, tau1],
+                                      f"{self.get_name()} actuation: joint torques τ [N·m]")
+            xdd0, xdd1 = self._robot_cache.Eval(context).forward_dynamics_scalars(
+                x0, x1, xd0, xd1, tau0, tau1, self.type1_margin)
+            derivatives.SetFromVector(np.array([xd0, xd1, xdd0, xdd1]))
 
         def _calc_joint_state(self, context, output):
             s = context.get_continuous_state_vector().CopyToVector().tolist()

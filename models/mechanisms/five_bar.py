@@ -91,7 +91,7 @@ from models.scalar import (
     value_of,
 )
 
-_cos, _sin, _tanh = math.cos, math.sin, math.tanh
+_cos, _sin, _tanh, _sqrt = math.cos, math.sin, math.tanh, math.sqrt
 
 
 def _pair(values, name: str, kind=float) -> tuple:
@@ -442,15 +442,16 @@ class FiveBar:
         ``sin q = (d_y c + w d_x sin α)/r``, ``sin α = √(1 − c²) ≥ 0``. Same reach check
         and message as the inverse geometry; scalar-generic."""
         out = []
+        root = _sqrt if type(x0) is float and type(x1) is float else sqrt
         for arm, (ax, ay, l1, l2, inner, outer) in enumerate(self._arm_constants):
             dx, dy = x0 - ax, x1 - ay
             r_sq = dx * dx + dy * dy
-            r = sqrt(r_sq)
+            r = root(r_sq)
             r_value = r if type(r) is float else value_of(r)
             if not inner < r_value < outer:
                 self._joint_angles((x0, x1))  # raises, naming the point and the arm
             c = (l1 * l1 + r_sq - l2 * l2) / (2.0 * l1 * r)
-            ws = self.working_mode[arm] * sqrt(1.0 - c * c)
+            ws = self.working_mode[arm] * root(1.0 - c * c)
             out.append((dx * c - dy * ws) / r)
             out.append((dy * c + dx * ws) / r)
         return tuple(out)
@@ -863,6 +864,13 @@ class FiveBar:
         x0, x1 = checked2(x, "end-effector position x [m]")
         xd0, xd1 = checked2(x_dot, "end-effector velocity ẋ [m/s]")
         tau0, tau1 = checked2(tau, "joint torques τ [N·m]")
+        return np.array(self.forward_dynamics_scalars(x0, x1, xd0, xd1, tau0, tau1,
+                                                      type1_margin))
+
+    def forward_dynamics_scalars(self, x0, x1, xd0, xd1, tau0, tau1, type1_margin=0.0):
+        """:meth:`forward_dynamics` on scalars, ``(ẍ0, ẍ1)``: the per-step path of the
+        plant, whose state and input are finite by construction (no input checks, no
+        array); scalar-generic."""
         c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_geometry(
             x0, x1, *self._joint_directions(x0, x1))
         self._check_type1(b11, b22, (x0, x1), type1_margin)
@@ -900,7 +908,7 @@ class FiveBar:
                    + j22 * t2x)
             m22 = m_xx + mq1 * j12 * j12 + mq2 * j22 * j22 + 2.0 * (j12 * t1y + j22 * t2y)
         det = m11 * m22 - m12 * m12
-        return np.array([(m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det])
+        return (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det
 
     def inverse_dynamics(self, x, x_dot, x_ddot, smoothing_velocity: float | None = None):
         """Classical inverse dynamics (eq. 12) [N·m] for a planned end-effector motion:
