@@ -211,13 +211,15 @@ def bench_simulation(repeats: int = 5, campaign_runs: int = 12) -> dict:
     config = setup.simulation.simulator_config(setup.period)
     floor = hollow_diagram(build_five_bar_diagram(setup))
     times = {"default": [], "floor": [], "fixed_step": []}
+    fixed_config = fixed_setup.simulation.simulator_config(setup.period)
     for _ in range(repeats):
-        times["default"].append(_advance_seconds(build_five_bar_diagram(setup).diagram,
-                                                 duration, config)[:2])
+        # Each repeat validates and plans afresh: the plan's memoized references
+        # (CrossingTrajectory.references) are cold, as in a single run.
+        times["default"].append(_advance_seconds(
+            build_five_bar_diagram(setup.scenario.validate()).diagram, duration, config)[:2])
         times["floor"].append(_advance_seconds(floor, duration, config)[:2])
-        fixed_config = fixed_setup.simulation.simulator_config(setup.period)
-        times["fixed_step"].append(_advance_seconds(build_five_bar_diagram(fixed_setup).diagram,
-                                                    duration, fixed_config)[:2])
+        times["fixed_step"].append(_advance_seconds(
+            build_five_bar_diagram(fixed.validate()).diagram, duration, fixed_config)[:2])
     default, fixed_run = simulate(setup), simulate(fixed_setup)
     tight = simulate(reference.validate())
     result = {}

@@ -177,8 +177,7 @@ def derived_signals(setup: ScenarioSetup) -> dict:
 
     def assembly_mode(log):
         x, q = log["end_effector_state"][:, :2], log["joint_state"][:, :2]
-        return np.array([float(robot.assembly_mode(p, angles)) for p, angles in zip(
-            x, q, strict=True)]).reshape(-1, 1)
+        return np.sign(robot.det_A_samples(x, q)).reshape(-1, 1)
 
     def planned_assembly_mode(log):
         return np.array([float(trajectory.assembly_mode(t))
@@ -270,7 +269,7 @@ def five_bar_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> 
     robot, trajectory = setup.robot, setup.trajectory
     n = len(log["t"])
     x = log["end_effector_state"][:, :2]
-    det_a = np.array([robot.det_A(p) for p in x]) if n else np.zeros(0)
+    det_a = robot.det_A_samples(x) if n else np.zeros(0)
     crossings = getattr(trajectory, "crossings", [])
     planned = [(c.sign_change_time, 0.5 * (c.window[1] - c.window[0])) for c in crossings]
     leg_ends = [(t_end, leg.end) for (_, t_end), leg in zip(

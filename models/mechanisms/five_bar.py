@@ -661,6 +661,28 @@ class FiveBar:
         r1x, r1y, r2x, r2y, _, _ = self.arm_terms(x, q)
         return r1x * r2y - r1y * r2x
 
+    def det_A_samples(self, x, q=None) -> np.ndarray:
+        """:meth:`det_A` at every row of ``x`` (n × 2) [m²], ``q`` (n × 2) from the inverse
+        geometry of the working mode when omitted: the same formulas on NumPy arrays of
+        floats (a log's thousands of samples), equal to :meth:`det_A` row by row to
+        round-off. Raises like :meth:`inverse_geometry` at the first unreachable row."""
+        x = np.asarray(x, dtype=float).reshape(-1, 2)
+        if q is None:
+            q = np.empty_like(x)
+            for arm, (ax, ay, l1, l2, inner, outer) in enumerate(self._arm_constants):
+                dx, dy = x[:, 0] - ax, x[:, 1] - ay
+                r = np.hypot(dx, dy)
+                unreachable = np.nonzero(~((inner < r) & (r < outer)))[0]
+                if unreachable.size:
+                    self.inverse_geometry(x[unreachable[0]])  # raises, naming the point
+                cos_elbow = (l1 * l1 + r * r - l2 * l2) / (2.0 * l1 * r)
+                q[:, arm] = np.arctan2(dy, dx) + self.working_mode[arm] * np.arccos(cos_elbow)
+        q = np.asarray(q, dtype=float).reshape(-1, 2)
+        a1x, a1y, a2x, a2y, l1a, l1b = self._loop_constants
+        r1x, r1y = x[:, 0] - a1x - l1a * np.cos(q[:, 0]), x[:, 1] - a1y - l1a * np.sin(q[:, 0])
+        r2x, r2y = x[:, 0] - a2x - l1b * np.cos(q[:, 1]), x[:, 1] - a2y - l1b * np.sin(q[:, 1])
+        return r1x * r2y - r1y * r2x
+
     def assembly_mode(self, x, q=None) -> int:
         """Assembly mode ±1 = sign det A (0 exactly on the Type 2 locus)."""
         return int(np.sign(value_of(self.det_A(x, q))))

@@ -45,6 +45,10 @@ import numpy as np
 from models.control.generic import projected_type2_torque, type2_wrench
 from models.mechanisms.five_bar import FiveBar
 
+#: How many times :meth:`CrossingTrajectory.references` remembers (twenty seconds of
+#: references at 1 kHz; about 1 kB each).
+MAX_MEMOIZED_REFERENCES = 20_000
+
 
 @dataclass(frozen=True)
 class Crossing:
@@ -173,6 +177,8 @@ class CrossingTrajectory:
     pieces: list = field(init=False, repr=False)
     crossings: list = field(init=False)
     leg_times: list = field(init=False)
+    _references_memo: dict = field(init=False, repr=False, compare=False,
+                                   default_factory=dict)
 
     def __post_init__(self):
         if not self.legs:
@@ -395,10 +401,21 @@ class CrossingTrajectory:
         return self.references(t)[3:]
 
     def references(self, t: float):
-        """``(x_d, ẋ_d, ẍ_d, q_d, q̇_d, q̈_d)`` at ``t`` in one pass (the per-tick call)."""
+        """``(x_d, ẋ_d, ẍ_d, q_d, q̇_d, q̈_d)`` at ``t`` in one pass (the per-tick call), as
+        read-only arrays memoized by time: the plan is a pure function of time, and every
+        run that shares it (a campaign's worker plans once) asks for it at the same tick
+        times. At most :data:`MAX_MEMOIZED_REFERENCES` times are kept."""
+        found = self._references_memo.get(t)
+        if found is not None:
+            return found
         x, x_dot, x_ddot = self.cartesian(t)
         q, q_dot, q_ddot = self.robot.joint_motion(x, x_dot, x_ddot)
-        return x, x_dot, x_ddot, np.array(q), np.array(q_dot), np.array(q_ddot)
+        found = (x, x_dot, x_ddot, np.array(q), np.array(q_dot), np.array(q_ddot))
+        for array in found:
+            array.flags.writeable = False
+        if len(self._references_memo) < MAX_MEMOIZED_REFERENCES:
+            self._references_memo[t] = found
+        return found
 
     def assembly_mode(self, t: float) -> int:
         """Planned assembly mode: the initial one, flipped at each planned crossing."""

@@ -52,6 +52,33 @@ def test_forward_dynamics_on_floats_and_autodiff_agree(name):
                                    atol=1e-12 * scale)
 
 
+@pytest.mark.parametrize("name", ROBOTS)
+def test_det_a_on_arrays_equals_det_a_row_by_row(name):
+    robot = ROBOTS[name]
+    states = _reachable_states(robot, 300, np.random.default_rng(18))
+    x = np.array([state[0] for state in states])
+    expected = [robot.det_A(point) for point in x]
+    np.testing.assert_allclose(robot.det_A_samples(x), expected, rtol=0.0, atol=1e-14)
+    q = np.array([robot.inverse_geometry(point) for point in x])
+    np.testing.assert_allclose(robot.det_A_samples(x, q), expected, rtol=0.0, atol=1e-14)
+    with pytest.raises(ValueError, match="out of reach of arm"):
+        robot.det_A_samples(np.vstack([x[:3], [[0.0, 0.5]]]))
+
+
+def test_memoized_references_are_the_plan_and_read_only():
+    setup = load_scenario().validate()
+    plan = setup.trajectory
+    t = 0.3217
+    first = plan.references(t)
+    assert plan.references(t) is first  # the same tuple: evaluated once
+    x, x_dot, x_ddot = plan.cartesian(t)
+    q, q_dot, q_ddot = setup.robot.joint_motion(x, x_dot, x_ddot)
+    for memoized, fresh in zip(first, (x, x_dot, x_ddot, q, q_dot, q_ddot), strict=True):
+        np.testing.assert_array_equal(memoized, fresh)
+        with pytest.raises(ValueError, match="read-only"):
+            memoized[0] = 0.0
+
+
 def test_out_of_reach_is_still_refused_by_the_dynamics():
     with pytest.raises(ValueError, match="out of reach of arm"):
         ROBOTS["paper"].forward_dynamics([0.0, 0.5], [0.0, 0.0], [0.0, 0.0])
