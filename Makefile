@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,notebooks,campaigns]'
+	$(PY) -m pip install --quiet -e '.[test,notebooks,campaigns,fast]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -56,9 +56,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.control.generic import check_threshold, proximity_blend
+from models.compiled import float_kernel
+from models.control.generic import check_threshold
 from models.mechanisms.five_bar import FiveBar
-from models.scalar import svd_2x2, unpack2, value_of
+from models.scalar import atan2, cos, sin, sqrt, tanh, unpack2, value_of
 
 CONTROLLER_KINDS = ("robust", "robust_tracking", "classical", "pd")
 
@@ -118,6 +119,142 @@ def outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, gains: JointGains)
             q_ddot_d[1] + kd * (q_dot_d[1] - q_dot[1]) + kp * wrap_angle(q_d[1] - q[1]))
 
 
+#: The kernel's code of each law kind (:func:`computed_torque_kernel`).
+KIND_CODES = {"pd": 0, "classical": 1, "robust": 2, "robust_tracking": 3}
+
+
+def computed_torque_kernel(geometry, dynamics, kind, x0, x1, xd0, xd1, q0, q1, qd0, qd1,
+                           u0, u1, v0, v1, epsilon, epsilon_s, smoothing):
+    """Kernel (:mod:`models.compiled`) of :func:`five_bar_torque`: ``(τ1, τ2, σ, σ_s, 1/κ,
+    ẋ_s,x, ẋ_s,y, ẍ1, ẍ2, dropped wrench, platform τ1, platform τ2, status)`` for the law
+    ``kind`` (:data:`KIND_CODES`) at the estimate ``(x, ẋ, q, q̇)`` with ``u`` (eq. 55) and
+    ``q̇_d = v``; ``status`` 0 when the torque holds, 1 at a Type 1 singularity (``B_ii =
+    0``), 2 for the classical law on the Type 2 locus (``det A = 0``). The formulas are the
+    module docstring's; ``geometry``, ``dynamics``: the model's
+    :attr:`~models.mechanisms.five_bar.FiveBar.geometry_kernel_constants` and
+    :attr:`~models.mechanisms.five_bar.FiveBar.dynamics_kernel_constants`; ``smoothing``
+    the friction's ``v`` (``tanh(q̇/v)`` for ``sign``, exact sign at 0)."""
+    (a1x, a1y, l1a, _, _, _, _, a2x, a2y, l1b, _, _, _, _) = geometry
+    (_, _, point_mass, z1, z2, m_point, mq1_, mq2_, k1_, k2_, m_xx, n1, n2, m_g, gx, gy,
+     coulomb1, coulomb2, offset1, offset2, _, viscous, viscous1, viscous2) = dynamics
+    nan = math.nan
+    zero = 0.0 * u0
+    # Friction on the desired joint rates (eq. 58 with the viscous term).
+    if smoothing > 0.0:
+        f1 = coulomb1 * tanh(v0 / smoothing) + offset1
+        f2 = coulomb2 * tanh(v1 / smoothing) + offset2
+    else:
+        sign1 = 1.0 if v0 > 0.0 else (-1.0 if v0 < 0.0 else 0.0)
+        sign2 = 1.0 if v1 > 0.0 else (-1.0 if v1 < 0.0 else 0.0)
+        f1 = coulomb1 * sign1 + offset1 + 0.0 * v0
+        f2 = coulomb2 * sign2 + offset2 + 0.0 * v1
+    if viscous:
+        f1, f2 = f1 + viscous1 * v0, f2 + viscous2 * v1
+    # A, B (eq. 1) and b (eq. 26) at the estimate.
+    c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
+    r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
+    r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
+    b11 = -l1a * (r1y * c1 - r1x * s1)
+    b22 = -l1b * (r2y * c2 - r2x * s2)
+    w1x, w1y = xd0 + l1a * qd0 * s1, xd1 - l1a * qd0 * c1
+    w2x, w2y = xd0 + l1b * qd1 * s2, xd1 - l1b * qd1 * c2
+    bias1 = w1x * w1x + w1y * w1y + l1a * qd0 * qd0 * (r1x * c1 + r1y * s1)
+    bias2 = w2x * w2x + w2y * w2y + l1b * qd1 * qd1 * (r2x * c2 + r2y * s2)
+    # Closed-form SVD of A (models.scalar.svd_2x2, the same operations).
+    det = r1x * r2y - r1y * r2x
+    p, r, t = r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y, r1y * r1y + r2y * r2y
+    half_gap = sqrt(0.25 * (p - t) * (p - t) + r * r)
+    angle = 0.5 * atan2(2.0 * r, p - t)
+    e1_sq = 0.5 * (p + t) + half_gap
+    e1 = sqrt(e1_sq)
+    e2 = (det if det >= 0.0 else -det) / e1
+    c, s = cos(angle), sin(angle)
+    inverse_condition = e2 / e1
+    if point_mass:
+        mq1, mq2, m = z1, z2, m_point
+        ta1, ta2 = mq1 * u0 + f1, mq2 * u1 + f2
+        k1x = k1y = k2x = k2y = wx1 = wx2 = zero
+    else:
+        # The tree's terms (FiveBar.lagrangian_scalars) without their ẍ part:
+        # τ_a = M_qq u + g_q + f and w_x = M_xq u + c_x + g_x.
+        mq1, mq2, m = mq1_, mq2_, m_xx
+        k1x, k1y, k2x, k2y = -k1_ * s1, k1_ * c1, -k2_ * s2, k2_ * c2
+        h1 = -(k1_ * qd0 * qd0) * c1 - (k2_ * qd1 * qd1) * c2 - m_g * gx
+        h2 = -(k1_ * qd0 * qd0) * s1 - (k2_ * qd1 * qd1) * s2 - m_g * gy
+        gq1, gq2 = -n1 * (-gx * s1 + gy * c1), -n2 * (-gx * s2 + gy * c2)
+        ta1, ta2 = mq1 * u0 + gq1 + f1, mq2 * u1 + gq2 + f2
+        wx1, wx2 = k1x * u0 + k2x * u1 + h1, k1y * u0 + k2y * u1 + h2
+    if kind == 0:  # PD: no model inversion; 1/κ and the kernel reported as diagnostics
+        return (mq1 * u0 + f1, mq2 * u1 + f2, 1.0, 1.0, inverse_condition, -s, c, nan, nan,
+                zero, nan, nan, 0.0)
+    if b11 == 0.0 or b22 == 0.0:
+        return nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, 1.0
+    g1, g2 = b11 * u0 + bias1, b22 * u1 + bias2  # B u + b
+    if kind == 1:
+        if det == 0.0:
+            return nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, 2.0
+        # ẍ = −A⁻¹ (B u + b), adjugate form.
+        xdd1 = -(r2y * g1 - r1y * g2) / det
+        xdd2 = -(r1x * g2 - r2x * g1) / det
+        sigma = sigma_s = 1.0
+    else:
+        ratio = inverse_condition / epsilon  # σ(1/κ, ε), eq. (39)
+        sigma = 1.0 + 0.0 * ratio if ratio >= 2.0 else (
+            0.0 * ratio if ratio <= 1.0 else ratio - 1.0)
+        ratio = inverse_condition / epsilon_s  # σ_s(1/κ, ε_s), eq. (52)
+        sigma_s = 1.0 + 0.0 * ratio if ratio >= 2.0 else (
+            0.0 * ratio if ratio <= 1.0 else ratio - 1.0)
+        # Aᵀ (B u + b) in the right singular basis, then the blend (38) of A⁻¹ and of the
+        # extended system (35) [A; M_xx v2ᵀ] ẍ = −[B u + b; v2ᵀ(M_xq u + c_x + g_x)].
+        h1_, h2_ = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2
+        p1, p2 = c * h1_ + s * h2_, -s * h1_ + c * h2_  # v1ᵀh, v2ᵀh
+        e2_sq = e2 * e2
+        k2 = 1.0 / (e2_sq + m * m)
+        if not point_mass:
+            extended = k2 * (p2 + m * (-s * wx1 + c * wx2))
+            a2 = (sigma * p2 / e2_sq + (1.0 - sigma) * extended if sigma > 0.0
+                  else extended)
+        else:
+            if sigma > 0.0:
+                k2 = sigma / e2_sq + (1.0 - sigma) * k2
+            a2 = k2 * p2
+        a1 = p1 / e1_sq
+        xdd1, xdd2 = -(c * a1 - s * a2), -(s * a1 + c * a2)
+    # w_T2 = J_T2ᵀ τ_a − w_x (eqs. 17, 60), J_T2 = B⁻¹A, with the ẍ terms of τ_a and w_x.
+    if not point_mass:
+        ta1, ta2 = ta1 + k1x * xdd1 + k1y * xdd2, ta2 + k2x * xdd1 + k2y * xdd2
+        wx1, wx2 = wx1 + m * xdd1, wx2 + m * xdd2
+    else:
+        wx1, wx2 = m * xdd1, m * xdd2
+    t1, t2 = ta1 / b11, ta2 / b22
+    w1, w2 = r1x * t1 + r2x * t2 - wx1, r1y * t1 + r2y * t2 - wx2
+    if kind == 1:
+        # τ = B A⁻ᵀ w (B diagonal).
+        mu1, mu2 = (r2y * w1 - r2x * w2) / det, (r1x * w2 - r1y * w1) / det
+        return (b11 * mu1, b22 * mu2, 1.0, 1.0, inverse_condition, -s, c, xdd1, xdd2,
+                0.0 * w1, nan, nan, 0.0)
+    if kind == 3:
+        # Share projection: τ = τ_a − B A [v1v1ᵀ/e1² + σ_s v2v2ᵀ/e2²] w_x.
+        ws1, ws2 = -(c * wx1 + s * wx2), s * wx1 - c * wx2  # Vᵀ(−w_x)
+        n1_ = ws1 / e1_sq
+        n2_ = sigma_s * ws2 / (e2 * e2) if sigma_s > 0.0 else 0.0 * ws2
+        y1, y2 = c * n1_ - s * n2_, s * n1_ + c * n2_
+        px1, px2 = b11 * (r1x * y1 + r1y * y2), b22 * (r2x * y1 + r2y * y2)
+        return (ta1 + px1, ta2 + px2, sigma, sigma_s, inverse_condition, -s, c, xdd1, xdd2,
+                (1.0 - sigma_s) * ws2, px1, px2, 0.0)
+    # Projected solve of J_T2ᵀ τ = w_T2 (eqs. 49-52).
+    ws1, ws2 = c * w1 + s * w2, -s * w1 + c * w2  # Vᵀ w_T2
+    n1_ = ws1 / e1_sq
+    n2_ = sigma_s * ws2 / (e2 * e2) if sigma_s > 0.0 else 0.0 * ws2
+    y1, y2 = c * n1_ - s * n2_, s * n1_ + c * n2_  # (AᵀA)⁻¹ with projection, applied to w
+    mu1, mu2 = r1x * y1 + r1y * y2, r2x * y1 + r2y * y2  # μ = A y
+    return (b11 * mu1, b22 * mu2, sigma, sigma_s, inverse_condition, -s, c, xdd1, xdd2,
+            (1.0 - sigma_s) * ws2, nan, nan, 0.0)
+
+
+_computed_torque_on_floats = float_kernel(computed_torque_kernel)
+
+
 def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d,
                     epsilon: float = 0.1, epsilon_s: float = 0.1,
                     friction_smoothing_velocity: float | None = None) -> ComputedTorque:
@@ -127,100 +264,37 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
     For ``kind="pd"`` pass ``u = Kd ė + Kp e`` (no feed-forward): the law is ``M_qq u + f``.
     The robot's model (:class:`~models.mechanisms.five_bar.FiveBar`) decides the terms: the
     paper's point-mass model takes the short path (``M_qx = 0``, ``M_xx = m``, no gravity),
-    any other the full (q, x) Lagrangian of the module docstring.
+    any other the full (q, x) Lagrangian of the module docstring. One kernel,
+    :func:`computed_torque_kernel`: compiled on Python floats (:mod:`models.compiled`), as
+    written on AutoDiffXd.
     """
-    # Vectors unpacked once into scalars (Python floats for float arrays: fast arithmetic).
+    code = KIND_CODES.get(kind)
+    if code is None:
+        raise ValueError(f"unknown controller kind {kind!r}; expected one of {CONTROLLER_KINDS}")
+    # Vectors unpacked once into scalars (Python floats for float arrays).
     x0, x1 = unpack2(x)
     q0, q1 = unpack2(q)
     xd0, xd1 = unpack2(x_dot)
     qd0, qd1 = unpack2(q_dot)
     u0, u1 = unpack2(u)
     v0, v1 = unpack2(q_dot_d)
-    f1, f2 = robot.friction_scalars(v0, v1, friction_smoothing_velocity)
-    r1x, r1y, r2x, r2y, b11, b22, bias1, bias2 = robot.loop_closure_scalars(
-        x0, x1, q0, q1, xd0, xd1, qd0, qd1)
-    e1_sq, e1, e2, c, s, det = svd_2x2(r1x, r1y, r2x, r2y)
-    inverse_condition = e2 / e1
-    coupled = not robot.is_point_mass_model
-    if coupled:
-        terms = robot.lagrangian_scalars(q0, q1, qd0, qd1)
-        (mq1, mq2), (k1x, k1y, k2x, k2y) = terms.joint_inertia, terms.coupling
-        m, (h1, h2), (gq1, gq2) = terms.platform_mass, terms.platform_bias, terms.joint_gravity
-        # τ_a and w_x without their ẍ terms: M_qq u + g_q + f and M_xq u + c_x + g_x.
-        ta1, ta2 = mq1 * u0 + gq1 + f1, mq2 * u1 + gq2 + f2
-        wx1, wx2 = k1x * u0 + k2x * u1 + h1, k1y * u0 + k2y * u1 + h2
-    else:
-        mq1, mq2 = robot.proximal_inertias
-        m = robot.end_effector_mass
-        ta1, ta2 = mq1 * u0 + f1, mq2 * u1 + f2
-    if kind == "pd":  # no model inversion; 1/κ and the kernel reported as diagnostics
-        return ComputedTorque(np.array([mq1 * u0 + f1, mq2 * u1 + f2]), 1.0, 1.0,
-                              inverse_condition, np.array([-s, c]),
-                              np.array([math.nan, math.nan]), 0.0 * u0)
-    if value_of(b11) == 0.0 or value_of(b22) == 0.0:
+    smoothing = (robot.friction_smoothing_velocity if friction_smoothing_velocity is None
+                 else friction_smoothing_velocity)
+    scalars = (x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, v0, v1)
+    kernel = (_computed_torque_on_floats if all(type(v) is float for v in scalars)
+              else computed_torque_kernel)
+    (tau1, tau2, sigma, sigma_s, inverse_condition, kx, ky, xdd1, xdd2, dropped, px1, px2,
+     status) = kernel(robot.geometry_kernel_constants, robot.dynamics_kernel_constants, code,
+                      *scalars, float(epsilon), float(epsilon_s), float(smoothing))
+    if status == 1.0:
         raise ValueError(f"computed torque undefined at a Type 1 singularity, x = "
                          f"{[value_of(v) for v in (x0, x1)]}")
-    g1, g2 = b11 * u0 + bias1, b22 * u1 + bias2  # B u + b
-    if kind == "classical":
-        if value_of(det) == 0.0:
-            raise ZeroDivisionError("classical computed torque divides by det A = 0 "
-                                    f"at x = {[value_of(v) for v in (x0, x1)]}")
-        # ẍ = −A⁻¹ (B u + b), adjugate form.
-        xdd1 = -(r2y * g1 - r1y * g2) / det
-        xdd2 = -(r1x * g2 - r2x * g1) / det
-        sigma = sigma_s = 1.0
-    elif kind in ("robust", "robust_tracking"):
-        sigma = proximity_blend(inverse_condition, epsilon)
-        sigma_s = proximity_blend(inverse_condition, epsilon_s)
-        # Aᵀ (B u + b) in the right singular basis, then the blend (38) of A⁻¹ and of the
-        # extended system (35) [A; M_xx v2ᵀ] ẍ = −[B u + b; v2ᵀ(M_xq u + c_x + g_x)].
-        h1_, h2_ = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2
-        p1, p2 = c * h1_ + s * h2_, -s * h1_ + c * h2_  # v1ᵀh, v2ᵀh
-        e2_sq = e2 * e2
-        k2 = 1.0 / (e2_sq + m * m)
-        if coupled:
-            extended = k2 * (p2 + m * (-s * wx1 + c * wx2))
-            a2 = (sigma * p2 / e2_sq + (1.0 - sigma) * extended if value_of(sigma) > 0.0
-                  else extended)
-        else:
-            if value_of(sigma) > 0.0:
-                k2 = sigma / e2_sq + (1.0 - sigma) * k2
-            a2 = k2 * p2
-        a1 = p1 / e1_sq
-        xdd1, xdd2 = -(c * a1 - s * a2), -(s * a1 + c * a2)
-    else:
-        raise ValueError(f"unknown controller kind {kind!r}; expected one of {CONTROLLER_KINDS}")
-    # w_T2 = J_T2ᵀ τ_a − w_x (eqs. 17, 60), J_T2 = B⁻¹A, with the ẍ terms of τ_a and w_x.
-    if coupled:
-        ta1, ta2 = ta1 + k1x * xdd1 + k1y * xdd2, ta2 + k2x * xdd1 + k2y * xdd2
-        wx1, wx2 = wx1 + m * xdd1, wx2 + m * xdd2
-    else:
-        wx1, wx2 = m * xdd1, m * xdd2
-    t1, t2 = ta1 / b11, ta2 / b22
-    w1, w2 = r1x * t1 + r2x * t2 - wx1, r1y * t1 + r2y * t2 - wx2
-    if kind == "classical":
-        # τ = B A⁻ᵀ w (B diagonal).
-        mu1, mu2 = (r2y * w1 - r2x * w2) / det, (r1x * w2 - r1y * w1) / det
-        return ComputedTorque(np.array([b11 * mu1, b22 * mu2]), 1.0, 1.0, inverse_condition,
-                              np.array([-s, c]), np.array([xdd1, xdd2]), 0.0 * w1)
-    if kind == "robust_tracking":
-        # Share projection: τ = τ_a − B A [v1v1ᵀ/e1² + σ_s v2v2ᵀ/e2²] w_x.
-        ws1, ws2 = -(c * wx1 + s * wx2), s * wx1 - c * wx2  # Vᵀ(−w_x)
-        n1 = ws1 / e1_sq
-        n2 = sigma_s * ws2 / (e2 * e2) if value_of(sigma_s) > 0.0 else 0.0 * ws2
-        y1, y2 = c * n1 - s * n2, s * n1 + c * n2
-        px1, px2 = b11 * (r1x * y1 + r1y * y2), b22 * (r2x * y1 + r2y * y2)
-        return ComputedTorque(np.array([ta1 + px1, ta2 + px2]), sigma, sigma_s,
-                              inverse_condition, np.array([-s, c]), np.array([xdd1, xdd2]),
-                              (1.0 - sigma_s) * ws2, np.array([px1, px2]))
-    # Projected solve of J_T2ᵀ τ = w_T2 (eqs. 49-52).
-    ws1, ws2 = c * w1 + s * w2, -s * w1 + c * w2  # Vᵀ w_T2
-    n1 = ws1 / e1_sq
-    n2 = sigma_s * ws2 / (e2 * e2) if value_of(sigma_s) > 0.0 else 0.0 * ws2
-    y1, y2 = c * n1 - s * n2, s * n1 + c * n2  # (AᵀA)⁻¹ with projection, applied to w
-    mu1, mu2 = r1x * y1 + r1y * y2, r2x * y1 + r2y * y2  # μ = A y
-    return ComputedTorque(np.array([b11 * mu1, b22 * mu2]), sigma, sigma_s, inverse_condition,
-                          np.array([-s, c]), np.array([xdd1, xdd2]), (1.0 - sigma_s) * ws2)
+    if status == 2.0:
+        raise ZeroDivisionError("classical computed torque divides by det A = 0 "
+                                f"at x = {[value_of(v) for v in (x0, x1)]}")
+    return ComputedTorque(np.array([tau1, tau2]), sigma, sigma_s, inverse_condition,
+                          np.array([kx, ky]), np.array([xdd1, xdd2]), dropped,
+                          np.array([px1, px2]) if code == 3 else None)
 
 
 @dataclass(frozen=True)

@@ -78,6 +78,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from models.compiled import float_kernel
 from models.scalar import (
     acos,
     atan2,
@@ -92,6 +93,138 @@ from models.scalar import (
 )
 
 _cos, _sin, _tanh, _sqrt = math.cos, math.sin, math.tanh, math.sqrt
+
+
+def end_effector_acceleration_kernel(geometry, dynamics, x0, x1, xd0, xd1, tau0, tau1,
+                                     type1_margin):
+    """Kernel (:mod:`models.compiled`) of :meth:`FiveBar.forward_dynamics_scalars`:
+    ``(ẍ0, ẍ1, status)`` with ``status`` 0 when the result holds, 1 or 2 when that arm
+    cannot reach ``x`` and 3 within ``type1_margin`` of a Type 1 singularity (then ``ẍ``
+    is not computed). ``geometry``, ``dynamics``: :attr:`FiveBar.geometry_kernel_constants`,
+    :attr:`FiveBar.dynamics_kernel_constants`.
+
+    The module docstring's dynamics: ``cos q_i, sin q_i`` of the inverse geometry without
+    its angles (``d = x − A_i1 = r (cos φ, sin φ)``, elbow ``c = cos α``, ``q = φ + w α``),
+    ``A``, ``B`` (eq. 1), ``J = −B⁻¹A``, ``q̇ = J ẋ``, ``b`` (eq. 26), the friction, then
+    ``M ẍ = Jᵀ(τ − f − g_q) + (Jᵀ M_qq + M_xq) B⁻¹ b − c_x − g_x`` solved by Cramer's
+    rule (the paper's point-mass robot: ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f) + Jᵀ Z B⁻¹ b``)."""
+    (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
+     w_b) = geometry
+    (type1_scale_a, type1_scale_b, point_mass, z1, z2, m, mq1, mq2, k1, k2, m_xx, n1, n2,
+     m_g, gx, gy, coulomb1, coulomb2, offset1, offset2, smoothing, viscous, viscous1,
+     viscous2) = dynamics
+    zero = 0.0 * x0
+    # cos q_i, sin q_i of the working mode's inverse geometry.
+    dx, dy = x0 - a1x, x1 - a1y
+    r_sq = dx * dx + dy * dy
+    r = sqrt(r_sq)
+    if not inner_a < r < outer_a:
+        return zero, zero, 1.0
+    c = (l1a * l1a + r_sq - l2a * l2a) / (2.0 * l1a * r)
+    ws = w_a * sqrt(1.0 - c * c)
+    c1, s1 = (dx * c - dy * ws) / r, (dy * c + dx * ws) / r
+    dx, dy = x0 - a2x, x1 - a2y
+    r_sq = dx * dx + dy * dy
+    r = sqrt(r_sq)
+    if not inner_b < r < outer_b:
+        return zero, zero, 2.0
+    c = (l1b * l1b + r_sq - l2b * l2b) / (2.0 * l1b * r)
+    ws = w_b * sqrt(1.0 - c * c)
+    c2, s2 = (dx * c - dy * ws) / r, (dy * c + dx * ws) / r
+    # A = [r1ᵀ; r2ᵀ] with r_i = x − E_i, B = diag(B11, B22) (eq. 1).
+    r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
+    r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
+    b11 = -l1a * (r1y * c1 - r1x * s1)
+    b22 = -l1b * (r2y * c2 - r2x * s2)
+    p1, p2 = abs(b11) / type1_scale_a, abs(b22) / type1_scale_b
+    if not (p1 if p1 < p2 else p2) > type1_margin:
+        return zero, zero, 3.0
+    # J = −B⁻¹ A (rows), q̇ = J ẋ.
+    j11, j12, j21, j22 = -r1x / b11, -r1y / b11, -r2x / b22, -r2y / b22
+    qd1 = j11 * xd0 + j12 * xd1
+    qd2 = j21 * xd0 + j22 * xd1
+    # b of A ẍ + B q̈ + b = 0 (eq. 26).
+    w1x, w1y = xd0 + l1a * qd1 * s1, xd1 - l1a * qd1 * c1
+    w2x, w2y = xd0 + l1b * qd2 * s2, xd1 - l1b * qd2 * c2
+    bias1 = w1x * w1x + w1y * w1y + l1a * qd1 * qd1 * (r1x * c1 + r1y * s1)
+    bias2 = w2x * w2x + w2y * w2y + l1b * qd2 * qd2 * (r2x * c2 + r2y * s2)
+    # Friction (eq. 58): tanh(q̇/v) for sign(q̇) when v > 0, plus the viscous term.
+    if smoothing > 0.0:
+        f1 = coulomb1 * tanh(qd1 / smoothing) + offset1
+        f2 = coulomb2 * tanh(qd2 / smoothing) + offset2
+    else:
+        sign1 = 1.0 if qd1 > 0.0 else (-1.0 if qd1 < 0.0 else 0.0)
+        sign2 = 1.0 if qd2 > 0.0 else (-1.0 if qd2 < 0.0 else 0.0)
+        f1 = coulomb1 * sign1 + offset1 + 0.0 * qd1
+        f2 = coulomb2 * sign2 + offset2 + 0.0 * qd2
+    if viscous:
+        f1, f2 = f1 + viscous1 * qd1, f2 + viscous2 * qd2
+    if point_mass:
+        # Joint-space generalized force: τ − f + Z B⁻¹ b, mapped by Jᵀ.
+        g1 = tau0 - f1 + z1 * bias1 / b11
+        g2 = tau1 - f2 + z2 * bias2 / b22
+        rhs1, rhs2 = j11 * g1 + j21 * g2, j12 * g1 + j22 * g2
+        m11 = m + z1 * j11 * j11 + z2 * j21 * j21
+        m12 = z1 * j11 * j12 + z2 * j21 * j22
+        m22 = m + z1 * j12 * j12 + z2 * j22 * j22
+    else:
+        beta1, beta2 = bias1 / b11, bias2 / b22  # B⁻¹ b
+        # Rows of M_qx: k_i t_iᵀ, t_i = (−sin q_i, cos q_i).
+        t1x, t1y, t2x, t2y = -k1 * s1, k1 * c1, -k2 * s2, k2 * c2
+        g1 = tau0 - f1 + n1 * (-gx * s1 + gy * c1) + mq1 * beta1  # τ − f − g_q + M_qq B⁻¹b
+        g2 = tau1 - f2 + n2 * (-gx * s2 + gy * c2) + mq2 * beta2
+        w1, w2 = k1 * qd1 * qd1, k2 * qd2 * qd2  # −c_x = Σ k_i q̇_i² u_i
+        rhs1 = (j11 * g1 + j21 * g2 + t1x * beta1 + t2x * beta2 + w1 * c1 + w2 * c2
+                + m_g * gx)
+        rhs2 = (j12 * g1 + j22 * g2 + t1y * beta1 + t2y * beta2 + w1 * s1 + w2 * s2
+                + m_g * gy)
+        m11 = m_xx + mq1 * j11 * j11 + mq2 * j21 * j21 + 2.0 * (j11 * t1x + j21 * t2x)
+        m12 = (mq1 * j11 * j12 + mq2 * j21 * j22 + j11 * t1y + j21 * t2y + j12 * t1x
+               + j22 * t2x)
+        m22 = m_xx + mq1 * j12 * j12 + mq2 * j22 * j22 + 2.0 * (j12 * t1y + j22 * t2y)
+    det = m11 * m22 - m12 * m12
+    return (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det, 0.0
+
+
+_end_effector_acceleration_on_floats = float_kernel(end_effector_acceleration_kernel)
+
+def joint_motion_kernel(geometry, x0, x1, xd0, xd1, xdd0, xdd1):
+    """Kernel (:mod:`models.compiled`) of :meth:`FiveBar.joint_motion`:
+    ``(q0, q1, q̇0, q̇1, q̈0, q̈1, status)``, ``status`` 0 when the result holds, 1 or 2 when
+    that arm cannot reach ``x``, 3 at a Type 1 singularity (``B_ii = 0``). The working
+    mode's inverse geometry ``q_i = atan2(d_y, d_x) + w_i acos((l1² + r² − l2²)/(2 l1 r))``
+    with ``d = x − A_i1``, ``r = |d|``, then ``q̇ = −B⁻¹A ẋ`` and ``q̈ = −B⁻¹(A ẍ + b)``
+    (eqs. 1, 26). ``geometry``: :attr:`FiveBar.geometry_kernel_constants`."""
+    (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
+     w_b) = geometry
+    zero = 0.0 * x0
+    dx, dy = x0 - a1x, x1 - a1y
+    r = sqrt(dx * dx + dy * dy)
+    if not inner_a < r < outer_a:
+        return zero, zero, zero, zero, zero, zero, 1.0
+    q0 = atan2(dy, dx) + w_a * acos((l1a * l1a + r * r - l2a * l2a) / (2.0 * l1a * r))
+    dx, dy = x0 - a2x, x1 - a2y
+    r = sqrt(dx * dx + dy * dy)
+    if not inner_b < r < outer_b:
+        return zero, zero, zero, zero, zero, zero, 2.0
+    q1 = atan2(dy, dx) + w_b * acos((l1b * l1b + r * r - l2b * l2b) / (2.0 * l1b * r))
+    c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
+    r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
+    r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
+    b11 = -l1a * (r1y * c1 - r1x * s1)
+    b22 = -l1b * (r2y * c2 - r2x * s2)
+    if b11 == 0.0 or b22 == 0.0:
+        return q0, q1, zero, zero, zero, zero, 3.0
+    qd0, qd1 = -(r1x * xd0 + r1y * xd1) / b11, -(r2x * xd0 + r2y * xd1) / b22
+    w1x, w1y = xd0 + l1a * qd0 * s1, xd1 - l1a * qd0 * c1
+    w2x, w2y = xd0 + l1b * qd1 * s2, xd1 - l1b * qd1 * c2
+    bias1 = w1x * w1x + w1y * w1y + l1a * qd0 * qd0 * (r1x * c1 + r1y * s1)
+    bias2 = w2x * w2x + w2y * w2y + l1b * qd1 * qd1 * (r2x * c2 + r2y * s2)
+    return (q0, q1, qd0, qd1, -(r1x * xdd0 + r1y * xdd1 + bias1) / b11,
+            -(r2x * xdd0 + r2y * xdd1 + bias2) / b22, 0.0)
+
+
+_joint_motion_on_floats = float_kernel(joint_motion_kernel)
 
 
 def _pair(values, name: str, kind=float) -> tuple:
@@ -255,6 +388,16 @@ class FiveBar:
                  and m_g == self.end_effector_mass
                  and sum(self.distal_masses) + sum(self.distal_inertias) == 0.0)
         setattr_(self, "_has_viscous_friction", self.viscous_friction != (0.0, 0.0))
+        # The constants of the per-tick kernels (all floats, see models.compiled).
+        (arm_a, arm_b), (w_a, w_b) = self._arm_constants, self.working_mode
+        setattr_(self, "geometry_kernel_constants",
+                 tuple(float(v) for v in (*arm_a, w_a, *arm_b, w_b)))
+        setattr_(self, "dynamics_kernel_constants", tuple(float(v) for v in (
+            *self._type1_scales, self.is_point_mass_model,
+            *self.proximal_inertias, self.end_effector_mass, *self._dynamics_constants,
+            *self.coulomb_friction, *self.friction_offsets,
+            self.friction_smoothing_velocity, self._has_viscous_friction,
+            *self.viscous_friction)))
 
     def _lagrangian_constants(self):
         """``(M_qq,1, M_qq,2, k_1, k_2, M_xx, n_1, n_2, m_g, g_x, g_y)`` of the module
@@ -570,20 +713,24 @@ class FiveBar:
     def joint_motion(self, x, x_dot, x_ddot=None) -> tuple[list, list, list | None]:
         """``(q, q̇, q̈)`` of an end-effector motion in one pass (the per-tick path of the
         plant's outputs and the references): inverse geometry, ``q̇ = −B⁻¹A ẋ`` and, when
-        ``x_ddot`` is given, ``q̈ = −B⁻¹(A ẍ + b)``; lists of scalars."""
+        ``x_ddot`` is given, ``q̈ = −B⁻¹(A ẍ + b)``; lists of scalars. One kernel,
+        :func:`joint_motion_kernel`: compiled on Python floats, as written on AutoDiffXd."""
         x0, x1 = unpack2(x)
         xd0, xd1 = unpack2(x_dot)
-        q0, q1 = self._joint_angles((x0, x1))
-        c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_vectors(x0, x1, q0, q1)
-        if b11 == 0.0 or b22 == 0.0:
-            self._check_type1(b11, b22, (x0, x1))
-        qd0, qd1 = -(r1x * xd0 + r1y * xd1) / b11, -(r2x * xd0 + r2y * xd1) / b22
-        if x_ddot is None:
-            return [q0, q1], [qd0, qd1], None
-        xdd0, xdd1 = unpack2(x_ddot)
-        b1, b2 = self._velocity_bias(c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd0, qd1)
-        return ([q0, q1], [qd0, qd1],
-                [-(r1x * xdd0 + r1y * xdd1 + b1) / b11, -(r2x * xdd0 + r2y * xdd1 + b2) / b22])
+        xdd0, xdd1 = (0.0, 0.0) if x_ddot is None else unpack2(x_ddot)
+        if type(x0) is float and type(x1) is float and type(xd0) is float \
+                and type(xd1) is float and type(xdd0) is float and type(xdd1) is float:
+            kernel = _joint_motion_on_floats
+        else:
+            kernel = joint_motion_kernel
+        q0, q1, qd0, qd1, qdd0, qdd1, status = kernel(self.geometry_kernel_constants, x0, x1,
+                                                      xd0, xd1, xdd0, xdd1)
+        if status != 0.0:
+            if status < 3.0:
+                self._joint_angles((x0, x1))  # raises, naming the point and the arm
+            b11, b22 = self._arm_vectors(x0, x1, q0, q1)[8:]
+            self._check_type1(b11, b22, (x0, x1))  # raises at B_ii = 0
+        return [q0, q1], [qd0, qd1], (None if x_ddot is None else [qdd0, qdd1])
 
     def joint_velocity(self, x, q, x_dot) -> np.ndarray:
         """``q̇ = −B⁻¹ A ẋ`` [rad/s] (defined away from Type 1)."""
@@ -892,45 +1039,24 @@ class FiveBar:
     def forward_dynamics_scalars(self, x0, x1, xd0, xd1, tau0, tau1, type1_margin=0.0):
         """:meth:`forward_dynamics` on scalars, ``(ẍ0, ẍ1)``: the per-step path of the
         plant, whose state and input are finite by construction (no input checks, no
-        array); scalar-generic."""
-        c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22 = self._arm_geometry(
-            x0, x1, *self._joint_directions(x0, x1))
-        self._check_type1(b11, b22, (x0, x1), type1_margin)
-        # J = −B⁻¹ A (rows), q̇ = J ẋ.
-        j11, j12, j21, j22 = -r1x / b11, -r1y / b11, -r2x / b22, -r2y / b22
-        qd1 = j11 * xd0 + j12 * xd1
-        qd2 = j21 * xd0 + j22 * xd1
-        bias1, bias2 = self._velocity_bias(c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd1,
-                                           qd2)
-        f1, f2 = self.friction_scalars(qd1, qd2)
-        if self.is_point_mass_model:
-            z1, z2 = self.proximal_inertias
-            m = self.end_effector_mass
-            # Joint-space generalized force: τ − f + Z B⁻¹ b, mapped by Jᵀ.
-            g1 = tau0 - f1 + z1 * bias1 / b11
-            g2 = tau1 - f2 + z2 * bias2 / b22
-            rhs1, rhs2 = j11 * g1 + j21 * g2, j12 * g1 + j22 * g2
-            m11 = m + z1 * j11 * j11 + z2 * j21 * j21
-            m12 = z1 * j11 * j12 + z2 * j21 * j22
-            m22 = m + z1 * j12 * j12 + z2 * j22 * j22
+        array). One kernel, :func:`end_effector_acceleration_kernel`: compiled on Python
+        floats (:mod:`models.compiled`), as written on ``AutoDiffXd``."""
+        if type(x0) is float and type(x1) is float and type(xd0) is float \
+                and type(xd1) is float and type(tau0) is float and type(tau1) is float:
+            kernel = _end_effector_acceleration_on_floats
         else:
-            mq1, mq2, k1, k2, m_xx, n1, n2, m_g, gx, gy = self._dynamics_constants
-            beta1, beta2 = bias1 / b11, bias2 / b22  # B⁻¹ b
-            # Rows of M_qx: k_i t_iᵀ, t_i = (−sin q_i, cos q_i).
-            t1x, t1y, t2x, t2y = -k1 * s1, k1 * c1, -k2 * s2, k2 * c2
-            g1 = tau0 - f1 + n1 * (-gx * s1 + gy * c1) + mq1 * beta1  # τ − f − g_q + M_qq B⁻¹b
-            g2 = tau1 - f2 + n2 * (-gx * s2 + gy * c2) + mq2 * beta2
-            w1, w2 = k1 * qd1 * qd1, k2 * qd2 * qd2  # −c_x = Σ k_i q̇_i² u_i
-            rhs1 = (j11 * g1 + j21 * g2 + t1x * beta1 + t2x * beta2 + w1 * c1 + w2 * c2
-                    + m_g * gx)
-            rhs2 = (j12 * g1 + j22 * g2 + t1y * beta1 + t2y * beta2 + w1 * s1 + w2 * s2
-                    + m_g * gy)
-            m11 = m_xx + mq1 * j11 * j11 + mq2 * j21 * j21 + 2.0 * (j11 * t1x + j21 * t2x)
-            m12 = (mq1 * j11 * j12 + mq2 * j21 * j22 + j11 * t1y + j21 * t2y + j12 * t1x
-                   + j22 * t2x)
-            m22 = m_xx + mq1 * j12 * j12 + mq2 * j22 * j22 + 2.0 * (j12 * t1y + j22 * t2y)
-        det = m11 * m22 - m12 * m12
-        return (m22 * rhs1 - m12 * rhs2) / det, (m11 * rhs2 - m12 * rhs1) / det
+            kernel = end_effector_acceleration_kernel
+        xdd0, xdd1, status = kernel(self.geometry_kernel_constants,
+                                    self.dynamics_kernel_constants, x0, x1, xd0, xd1, tau0,
+                                    tau1, type1_margin)
+        if status == 0.0:
+            return xdd0, xdd1
+        if status < 3.0:
+            self._joint_angles((x0, x1))  # raises, naming the point and the arm
+        _, _, _, _, _, _, _, _, b11, b22 = self._arm_geometry(
+            x0, x1, *self._joint_directions(x0, x1))
+        self._check_type1(b11, b22, (x0, x1), type1_margin)  # raises, naming the margin
+        raise AssertionError("unreachable: the kernel and the checks disagree")
 
     def inverse_dynamics(self, x, x_dot, x_ddot, smoothing_velocity: float | None = None):
         """Classical inverse dynamics (eq. 12) [N·m] for a planned end-effector motion:

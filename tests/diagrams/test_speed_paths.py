@@ -1,7 +1,10 @@
-"""The per-tick shortcuts of issue 16 give the values of the code they stand for: the
-dynamics' cos q, sin q without the inverse geometry's angles, the signals derived after
-the run instead of logged from their ports, the pass-through wiring, and the opt-in
-fixed-step integrator."""
+"""The per-tick shortcuts give the values of the code they stand for: the float kernels
+(compiled by Numba) against their AutoDiffXd route, the dynamics' cos q, sin q without the
+inverse geometry's angles, the signals derived after the run instead of logged from their
+ports, the pass-through wiring, and the opt-in fixed-step integrator."""
+
+import importlib.util
+import os
 
 import numpy as np
 import pytest
@@ -12,8 +15,10 @@ from blocks.joint_encoder import JointEncoder
 from diagrams.closed_loop import configure_simulator
 from diagrams.five_bar_diagram import DERIVED_SIGNALS, LOGGED_SIGNALS, build_five_bar_diagram
 from diagrams.simulation import simulate
+from models.compiled import COMPILED, float_kernel
 from models.config.scenario import ScenarioError, load_scenario
-from models.mechanisms.five_bar import FiveBar
+from models.control.computed_torque import CONTROLLER_KINDS, five_bar_torque
+from models.mechanisms.five_bar import FiveBar, end_effector_acceleration_kernel
 from models.scalar import value_of
 
 ROBOTS = {"paper": FiveBar.paper_prototype(), "vertical": FiveBar.vertical_prototype()}
@@ -79,6 +84,55 @@ def test_memoized_references_are_the_plan_and_read_only():
             memoized[0] = 0.0
 
 
+@pytest.mark.parametrize("name", ROBOTS)
+def test_joint_motion_on_floats_and_autodiff_agree(name):
+    robot = ROBOTS[name]
+    for x, x_dot, x_ddot in _reachable_states(robot, 100, np.random.default_rng(19)):
+        on_floats = robot.joint_motion(x, x_dot, x_ddot)
+        generic = robot.joint_motion(*(np.array([AutoDiffXd(v) for v in vector])
+                                       for vector in (x, x_dot, x_ddot)))
+        for floats, autodiff in zip(on_floats, generic, strict=True):
+            scale = max(1.0, float(np.max(np.abs(floats))))
+            np.testing.assert_allclose([value_of(v) for v in autodiff], floats, rtol=0.0,
+                                       atol=1e-12 * scale)
+        np.testing.assert_allclose(on_floats[0], robot.inverse_geometry(x), rtol=0.0,
+                                   atol=1e-15)
+
+
+@pytest.mark.parametrize("kind", CONTROLLER_KINDS)
+@pytest.mark.parametrize("name", ROBOTS)
+def test_computed_torque_on_floats_and_autodiff_agree(name, kind):
+    """The law's kernel, compiled on floats and run as written on AutoDiffXd, at random
+    states and on the paper's plan through the locus (σ, σ_s in (0, 1) and 0)."""
+    robot = ROBOTS[name]
+    rng = np.random.default_rng(20)
+    states = [(x, x_dot, robot.inverse_geometry(x), rng.normal(size=2), rng.normal(size=2))
+              for x, x_dot, _ in _reachable_states(robot, 60, rng)]
+    if name == "paper":
+        plan = load_scenario().validate().trajectory
+        for t in np.linspace(*plan.crossings[0].window, 25):
+            x, x_dot, _ = plan.cartesian(t)
+            states.append((x, x_dot, robot.inverse_geometry(x), rng.normal(size=2),
+                           rng.normal(size=2)))
+    for x, x_dot, q, u, q_dot_d in states:
+        arguments = dict(x=x, x_dot=x_dot, q=q, q_dot=robot.joint_velocity(x, q, x_dot),
+                         u=u, q_dot_d=q_dot_d, epsilon=0.1, epsilon_s=0.05)
+        on_floats = five_bar_torque(robot, kind=kind, **arguments)
+        generic = five_bar_torque(robot, kind=kind, **{
+            key: (np.array([AutoDiffXd(v) for v in value]) if key[0] in "xqu" else value)
+            for key, value in arguments.items()})
+        for field, floats in on_floats._asdict().items():
+            if floats is None:
+                assert getattr(generic, field) is None
+                continue
+            floats = np.atleast_1d(np.asarray(floats, dtype=float))
+            autodiff = np.array([value_of(v) for v in np.atleast_1d(getattr(generic, field))])
+            scale = max(1.0, float(np.nanmax(np.abs(floats)))) if np.isfinite(
+                floats).any() else 1.0
+            np.testing.assert_allclose(autodiff, floats, rtol=0.0, atol=1e-12 * scale,
+                                       err_msg=f"{field} at x = {x}")
+
+
 def test_out_of_reach_is_still_refused_by_the_dynamics():
     with pytest.raises(ValueError, match="out of reach of arm"):
         ROBOTS["paper"].forward_dynamics([0.0, 0.5], [0.0, 0.0], [0.0, 0.0])
@@ -134,3 +188,11 @@ def test_fixed_step_integrates_at_the_control_period():
 def test_fixed_step_is_checked(text, message):
     with pytest.raises(ScenarioError, match=message):
         load_scenario(data=text).validate()
+
+
+def test_float_kernels_are_compiled_exactly_when_numba_is_installed():
+    on_floats = float_kernel(end_effector_acceleration_kernel)
+    disabled = os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
+    assert COMPILED == (importlib.util.find_spec("numba") is not None and not disabled)
+    assert (type(on_floats).__name__ == "CPUDispatcher") == COMPILED
+    assert on_floats.__doc__ == end_effector_acceleration_kernel.__doc__

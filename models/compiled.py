@@ -1,0 +1,56 @@
+"""Per-tick kernels written once, run generic on AutoDiffXd and compiled on floats.
+
+A *kernel* is a module-level function of plain scalar arithmetic (``+ − × ÷``,
+comparisons, ``abs``, ``min``, ``max``, tuples) and of the elementary functions of
+:mod:`models.scalar` (``sqrt``, ``sin``, ``cos``, ``tanh``, ``acos``, ``atan2``), called by
+those names. Run as written it accepts floats and ``AutoDiffXd`` alike (the scalar-generic
+route: Drake's ``Linearize``, the tests' derivatives). :func:`float_kernel` makes the float
+route of the *same code*: the same function body with :mod:`math`'s functions bound to
+those names, compiled to machine code by Numba when it is installed (the optional extra
+``fast``), else run by Python. Numba follows IEEE arithmetic in the order the code is
+written (no fast-math, no fused multiply-add) and calls the C library's elementary
+functions, so the compiled route gives the Python route's floats; the tests check the two
+to 1e-12 on random states all the same.
+
+One compiled call costs about 0.5 µs where the Python route of the five-bar's forward
+dynamics costs about 6 µs; compiled machine code is cached on disk next to the module
+(``__pycache__``), so a process other than the first loads it in milliseconds. Numba's own
+``NUMBA_DISABLE_JIT=1`` runs every float kernel in Python (to step through it, or to
+profile it).
+
+Kernels return tuples of floats and signal a condition they cannot raise about (Numba
+raises only constant messages) by a status value their caller turns into the project's
+error message.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+try:  # the optional extra "fast"
+    import numba
+except ImportError:  # pragma: no cover - exercised where the extra is not installed
+    numba = None
+
+#: The float functions bound to the generic names inside a float kernel.
+FLOAT_FUNCTIONS = {"sqrt": math.sqrt, "sin": math.sin, "cos": math.cos, "tanh": math.tanh,
+                   "acos": math.acos, "atan2": math.atan2}
+
+#: Whether float kernels are compiled (Numba importable, its JIT not disabled).
+COMPILED = numba is not None and not numba.config.DISABLE_JIT
+
+
+def float_kernel(kernel):
+    """The float route of ``kernel`` (module docstring): its code with :data:`FLOAT_FUNCTIONS`
+    for the generic elementary functions, compiled by Numba (``njit``, cached on disk)
+    when :data:`COMPILED`."""
+    namespace = dict(kernel.__globals__)
+    namespace.update(FLOAT_FUNCTIONS)
+    on_floats = types.FunctionType(kernel.__code__, namespace, kernel.__name__,
+                                   kernel.__defaults__, kernel.__closure__)
+    on_floats.__qualname__ = f"{kernel.__qualname__}[float]"
+    on_floats.__doc__ = kernel.__doc__
+    if numba is None:
+        return on_floats
+    return numba.njit(cache=True, error_model="numpy")(on_floats)
