@@ -27,9 +27,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.control.generic import proximity_blend
+from models.compiled import float_kernel
 from models.mechanisms.five_bar import FiveBar
-from models.scalar import svd_2x2, unpack2, value_of
+from models.scalar import atan2, cos, sin, sqrt, unpack2, value_of
 
 #: Where the velocity component along ``ker A`` comes from near the locus: ``held`` (the
 #: previous estimate's) or ``desired`` (the reference's, paper §3.4).
@@ -72,22 +72,57 @@ def select_branch(robot: FiveBar, q, prediction) -> BranchChoice:
     return BranchChoice(np.array([xm0, xm1]), -1, False, separation)
 
 
-def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_reference,
-                                   epsilon: float) -> tuple[np.ndarray, float]:
-    """``(ẋ, σ)``: the end-effector velocity from ``q̇``, its kernel component blended with
-    the reference velocity's by ``σ(1/κ(A), ε)``. ``σ = 1`` is ``−A⁻¹Bq̇`` exactly."""
-    r1x, r1y, r2x, r2y, b11, b22, _, _ = robot.loop_closure_terms(x, q)
-    g1, g2 = -b11 * q_dot[0], -b22 * q_dot[1]  # A ẋ = g
-    e1_sq, e1, e2, c, s, _ = svd_2x2(r1x, r1y, r2x, r2y)
-    sigma = proximity_blend(e2 / e1, epsilon)
+def velocity_estimate_kernel(geometry, x0, x1, q0, q1, qd0, qd1, reference0, reference1,
+                             epsilon):
+    """Kernel (:mod:`models.compiled`) of :func:`end_effector_velocity_estimate`:
+    ``(ẋ0, ẋ1, σ)``. With ``A = U Σ Vᵀ`` at ``(x, q)`` and ``A ẋ = g = −B q̇``: along ``v1``
+    ``v1ᵀẋ = v1ᵀAᵀg/e1²``; along the kernel direction ``v2`` the blend
+    ``σ v2ᵀAᵀg/e2² + (1 − σ) v2ᵀẋ_ref`` with ``σ = σ(e2/e1, ε)`` (eq. 39), so no division by
+    ``e2`` where ``σ = 0``. ``geometry``: the robot's
+    :attr:`~models.mechanisms.five_bar.FiveBar.geometry_kernel_constants`."""
+    (a1x, a1y, l1a, _, _, _, _, a2x, a2y, l1b, _, _, _, _) = geometry
+    c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
+    r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
+    r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
+    b11 = -l1a * (r1y * c1 - r1x * s1)
+    b22 = -l1b * (r2y * c2 - r2x * s2)
+    g1, g2 = -b11 * qd0, -b22 * qd1  # A ẋ = g
+    # Closed-form SVD of A (models.scalar.svd_2x2, the same operations).
+    det = r1x * r2y - r1y * r2x
+    p, r, t = r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y, r1y * r1y + r2y * r2y
+    half_gap = sqrt(0.25 * (p - t) * (p - t) + r * r)
+    angle = 0.5 * atan2(2.0 * r, p - t)
+    e1_sq = 0.5 * (p + t) + half_gap
+    e1 = sqrt(e1_sq)
+    e2 = (det if det >= 0.0 else -det) / e1
+    c, s = cos(angle), sin(angle)
+    ratio = e2 / e1 / epsilon  # σ(1/κ, ε), eq. (39)
+    sigma = 1.0 + 0.0 * ratio if ratio >= 2.0 else (0.0 * ratio if ratio <= 1.0
+                                                     else ratio - 1.0)
     # Aᵀ g in the right singular basis: v_iᵀ Aᵀ g = e_i u_iᵀ g.
     h1, h2 = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2
     along_v1 = (c * h1 + s * h2) / e1_sq
-    along_v2 = -s * x_dot_reference[0] + c * x_dot_reference[1]
-    if value_of(sigma) > 0.0:
+    along_v2 = -s * reference0 + c * reference1
+    if sigma > 0.0:
         observed = (-s * h1 + c * h2) / (e2 * e2)
         along_v2 = sigma * observed + (1.0 - sigma) * along_v2
-    return np.array([c * along_v1 - s * along_v2, s * along_v1 + c * along_v2]), sigma
+    return c * along_v1 - s * along_v2, s * along_v1 + c * along_v2, sigma
+
+
+_velocity_estimate_on_floats = float_kernel(velocity_estimate_kernel)
+
+
+def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_reference,
+                                   epsilon: float) -> tuple[np.ndarray, float]:
+    """``(ẋ, σ)``: the end-effector velocity from ``q̇``, its kernel component blended with
+    the reference velocity's by ``σ(1/κ(A), ε)``. ``σ = 1`` is ``−A⁻¹Bq̇`` exactly. One
+    kernel, :func:`velocity_estimate_kernel`: compiled on Python floats, as written on
+    AutoDiffXd."""
+    scalars = (*unpack2(x), *unpack2(q), *unpack2(q_dot), *unpack2(x_dot_reference))
+    kernel = (_velocity_estimate_on_floats if all(type(v) is float for v in scalars)
+              else velocity_estimate_kernel)
+    x_dot0, x_dot1, sigma = kernel(robot.geometry_kernel_constants, *scalars, float(epsilon))
+    return np.array([x_dot0, x_dot1]), sigma
 
 
 def quantize_angles(q, counts_per_revolution: int):

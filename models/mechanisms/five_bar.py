@@ -226,6 +226,32 @@ def joint_motion_kernel(geometry, x0, x1, xd0, xd1, xdd0, xdd1):
 
 _joint_motion_on_floats = float_kernel(joint_motion_kernel)
 
+def forward_geometry_kernel(geometry, q0, q1):
+    """Kernel (:mod:`models.compiled`) of :meth:`FiveBar.forward_geometry_scalars`:
+    ``(x₊0, x₊1, x₋0, x₋1, clamped, status)``, ``status`` 1 when the elbows coincide
+    (forward geometry undefined), else 0. The end-effector lies on the two distal circles
+    around the elbows ``E_i = A_i1 + l1_i (cos q_i, sin q_i)``, ``d = |E2 − E1|``: at
+    ``a = (l2_1² − l2_2² + d²)/(2d)`` along ``E1E2`` and ``±h``, ``h = √(l2_1² − a²)``, across
+    it; ``h²≤ 0`` (circles apart) is *clamped* to ``h = 0``."""
+    (a1x, a1y, l1a, l2a, _, _, _, a2x, a2y, l1b, l2b, _, _, _) = geometry
+    c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
+    e1x, e1y = a1x + l1a * c1, a1y + l1a * s1
+    dx, dy = a2x + l1b * c2 - e1x, a2y + l1b * s2 - e1y
+    d2 = dx * dx + dy * dy
+    if d2 < 1e-24:
+        return d2, d2, d2, d2, 0.0, 1.0
+    d = sqrt(d2)
+    ex, ey = dx / d, dy / d
+    a = (l2a * l2a - l2b * l2b + d2) / (2.0 * d)
+    h2 = l2a * l2a - a * a
+    clamped = h2 <= 0.0
+    h = 0.0 * h2 if clamped else sqrt(h2)
+    mx, my = e1x + a * ex, e1y + a * ey
+    return mx - h * ey, my + h * ex, mx + h * ey, my - h * ex, 1.0 if clamped else 0.0, 0.0
+
+
+_forward_geometry_on_floats = float_kernel(forward_geometry_kernel)
+
 
 def _pair(values, name: str, kind=float) -> tuple:
     try:
@@ -615,27 +641,16 @@ class FiveBar:
 
     def forward_geometry_scalars(self, q0, q1):
         """:meth:`forward_geometry_branches` on scalars:
-        ``(x_plus_0, x_plus_1, x_minus_0, x_minus_1, clamped)``."""
-        a1x, a1y, a2x, a2y, l1a, l1b = self._loop_constants
-        if type(q0) is float and type(q1) is float:
-            c1, s1, c2, s2 = _cos(q0), _sin(q0), _cos(q1), _sin(q1)
-        else:
-            c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
-        e1x, e1y = a1x + l1a * c1, a1y + l1a * s1
-        l2a, l2b = self.distal_lengths
-        dx, dy = a2x + l1b * c2 - e1x, a2y + l1b * s2 - e1y
-        d2 = dx * dx + dy * dy
-        if value_of(d2) < 1e-24:
+        ``(x_plus_0, x_plus_1, x_minus_0, x_minus_1, clamped)``. One kernel,
+        :func:`forward_geometry_kernel`: compiled on Python floats, as written on
+        AutoDiffXd."""
+        kernel = (_forward_geometry_on_floats if type(q0) is float and type(q1) is float
+                  else forward_geometry_kernel)
+        xp0, xp1, xm0, xm1, clamped, status = kernel(self.geometry_kernel_constants, q0, q1)
+        if status != 0.0:
             raise ValueError(f"coincident elbows at q = ({value_of(q0)}, {value_of(q1)}): "
                              "forward geometry undefined")
-        d = sqrt(d2)
-        ex, ey = dx / d, dy / d
-        a = (l2a * l2a - l2b * l2b + d2) / (2.0 * d)
-        h2 = l2a * l2a - a * a
-        clamped = value_of(h2) <= 0.0
-        h = 0.0 * h2 if clamped else sqrt(h2)
-        mx, my = e1x + a * ex, e1y + a * ey
-        return mx - h * ey, my + h * ex, mx + h * ey, my - h * ex, clamped
+        return xp0, xp1, xm0, xm1, clamped == 1.0
 
     def forward_geometry(self, q, assembly_mode: int) -> np.ndarray:
         """End-effector point for joint angles ``q`` in assembly mode ±1 (= sign det A)."""

@@ -18,6 +18,7 @@ from diagrams.simulation import simulate
 from models.compiled import COMPILED, float_kernel
 from models.config.scenario import ScenarioError, load_scenario
 from models.control.computed_torque import CONTROLLER_KINDS, five_bar_torque
+from models.estimation.forward_geometry import end_effector_velocity_estimate
 from models.mechanisms.five_bar import FiveBar, end_effector_acceleration_kernel
 from models.scalar import value_of
 
@@ -97,6 +98,32 @@ def test_joint_motion_on_floats_and_autodiff_agree(name):
                                        atol=1e-12 * scale)
         np.testing.assert_allclose(on_floats[0], robot.inverse_geometry(x), rtol=0.0,
                                    atol=1e-15)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_estimator_kernels_on_floats_and_autodiff_agree(name):
+    """Forward geometry and the velocity estimate, at random states and near the locus
+    (where σ blends in the reference's kernel component)."""
+    robot = ROBOTS[name]
+    rng = np.random.default_rng(21)
+    for x, x_dot, reference in _reachable_states(robot, 100, rng):
+        q = robot.inverse_geometry(x)
+        on_floats = robot.forward_geometry_scalars(*q.tolist())
+        generic = robot.forward_geometry_scalars(*(AutoDiffXd(v) for v in q))
+        assert on_floats[4] is generic[4]
+        np.testing.assert_allclose([value_of(v) for v in generic[:4]], on_floats[:4],
+                                   rtol=0.0, atol=1e-14)
+        q_dot = robot.joint_velocity(x, q, x_dot)
+        for epsilon in (0.05, 0.3, 0.49):  # σ = 1, blended and 0 somewhere in the sample
+            floats, sigma = end_effector_velocity_estimate(robot, x, q, q_dot, reference,
+                                                           epsilon)
+            autodiff, sigma_ad = end_effector_velocity_estimate(
+                robot, *(np.array([AutoDiffXd(v) for v in vector])
+                         for vector in (x, q, q_dot, reference)), epsilon)
+            assert value_of(sigma_ad) == pytest.approx(sigma, abs=1e-14)
+            scale = max(1.0, float(np.max(np.abs(floats))))
+            np.testing.assert_allclose([value_of(v) for v in autodiff], floats, rtol=0.0,
+                                       atol=1e-12 * scale)
 
 
 @pytest.mark.parametrize("kind", CONTROLLER_KINDS)
