@@ -7,7 +7,7 @@ runs: 20
 base_scenario_file: second_crossing.yaml
 kinds: [robust]
 grid:
-  epsilon_both: [0.02, 0.03, 0.04, 0.05, 0.065, 0.075, 0.1, 0.15, 0.2, 0.25, 0.35, 0.45]
+  epsilon_both: [0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.2, 0.25, 0.35, 0.45]
 random:
   inertia_scale_1: {uniform: [0.9, 1.1]}
   inertia_scale_2: {uniform: [0.9, 1.1]}
