@@ -15,7 +15,7 @@ machine. Two sections:
   run with a 10× tighter integrator accuracy and step (joint trajectories).
 
 ``--per-block`` instead times each block's Python callbacks in the default run
-(:func:`bench_blocks`): where a tick's CPU time goes.
+(:func:`bench_blocks`): where a tick's time goes.
 """
 
 from __future__ import annotations
@@ -262,10 +262,11 @@ BLOCK_CALLBACKS = (
 
 
 def bench_blocks(repeats: int = 5) -> dict:
-    """CPU µs per tick of each block's Python callbacks (:data:`BLOCK_CALLBACKS`, time
-    spent in the callbacks they call excluded) and of everything else (Drake, the output
-    ports' copies, the logger), on the default scenario (each repeat planned afresh; the
-    repeat with the least total is kept). Timing every call adds about 0.3 µs a call:
+    """µs per tick (wall clock: run it on a quiet machine) of each block's Python
+    callbacks (:data:`BLOCK_CALLBACKS`, time spent in the callbacks they call excluded)
+    and of everything else (Drake, the output ports' copies, the logger), on the default
+    scenario (each repeat planned afresh; the repeat with the least total is kept).
+    Timing every call adds about 0.1 µs a call:
     compare the rows with each other and across commits, not with the totals of
     :func:`bench_simulation`."""
     totals: dict = {}
@@ -274,11 +275,11 @@ def bench_blocks(repeats: int = 5) -> dict:
     def timed(function, label):
         def wrapper(*args, **kwargs):
             stack.append(0.0)
-            start = time.process_time()
+            start = time.perf_counter()
             try:
                 return function(*args, **kwargs)
             finally:
-                elapsed = time.process_time() - start
+                elapsed = time.perf_counter() - start
                 inner = stack.pop()
                 totals[label] = totals.get(label, 0.0) + elapsed - inner
                 if stack:
@@ -296,12 +297,12 @@ def bench_blocks(repeats: int = 5) -> dict:
             setup = load_scenario().validate()
             totals.clear()
             config = setup.simulation.simulator_config(setup.period)
-            _, cpu, _ = _advance_seconds(build_five_bar_diagram(setup).diagram,
-                                         setup.simulation.duration, config)
+            wall, _, _ = _advance_seconds(build_five_bar_diagram(setup).diagram,
+                                          setup.simulation.duration, config)
             ticks = setup.simulation.duration / setup.period
             row = {label: value / ticks * 1e6 for label, value in totals.items()}
-            row["Drake and the rest"] = cpu / ticks * 1e6 - sum(row.values())
-            row["total"] = cpu / ticks * 1e6
+            row["Drake and the rest"] = wall / ticks * 1e6 - sum(row.values())
+            row["total"] = wall / ticks * 1e6
             if best is None or row["total"] < best["total"]:
                 best = row
     finally:
@@ -328,10 +329,10 @@ def main(argv=None) -> int:
     parser.add_argument("--campaign-runs", type=int, default=12,
                         help="runs of paper_robustness timed for the throughput; 0 skips it")
     parser.add_argument("--per-block", action="store_true",
-                        help="only the CPU µs per tick of each block (bench_blocks)")
+                        help="only the µs per tick of each block (bench_blocks)")
     args = parser.parse_args(argv)
     if args.per_block:
-        print_table("default scenario, CPU µs per tick by block (each call timed)",
+        print_table("default scenario, µs per tick by block (each call timed)",
                     bench_blocks(max(args.simulation_repeats, 1)))
         return 0
     print_table("models (per call, floats)", bench_models(number=args.number,
