@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
@@ -28,7 +27,7 @@ def FiveBarTrajectorySource_(T):
 
         ``trajectory`` is a :class:`models.planning.trajectory.CrossingTrajectory` (Table 2 or any
         validated sequence of legs), a :class:`models.planning.trajectory.HoldPosition`, or any
-        object with their ``references(t)`` and ``assembly_mode(t)``. Joint
+        object with their ``reference_table(t)`` and ``assembly_mode(t)``. Joint
         references come from the inverse geometry and the loop closures:
         ``q_d = IGM(x_d)``, ``q̇_d = −B⁻¹A ẋ_d``, ``q̈_d = −B⁻¹(A ẍ_d + b)``.
 
@@ -43,9 +42,9 @@ def FiveBarTrajectorySource_(T):
         def _construct(self, *, trajectory: CrossingTrajectory | HoldPosition, converter=None):
             LeafSystem_[T].__init__(self, converter)
             if not all(callable(getattr(trajectory, name, None))
-                       for name in ("references", "assembly_mode")):
+                       for name in ("reference_table", "assembly_mode")):
                 raise ValueError("FiveBarTrajectorySource: trajectory must be a planned "
-                                 "CrossingTrajectory or HoldPosition (with references(t) "
+                                 "CrossingTrajectory or HoldPosition (with reference_table(t) "
                                  f"and assembly_mode(t)), got "
                                  f"{type(trajectory).__name__}")
             self.trajectory = trajectory
@@ -69,9 +68,9 @@ def FiveBarTrajectorySource_(T):
         def _values(self, context):
             t = value_of(context.get_time())
             if t != self._last_time:
-                x, x_dot, x_ddot, q, q_dot, q_ddot = self.trajectory.references(t)
-                self._last_values = (np.concatenate([q, q_dot]), q_ddot,
-                                     np.concatenate([x, x_dot]), x_ddot)
+                table = self.trajectory.reference_table(t)  # rows x, ẋ, ẍ, q, q̇, q̈
+                self._last_values = (table[3:5].reshape(4), table[5], table[0:2].reshape(4),
+                                     table[2])
                 self._last_time = t
             return self._last_values
 

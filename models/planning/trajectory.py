@@ -146,7 +146,8 @@ class _Piece:
             (c[::-1, axis].tolist(), (k[1:] * c[1:])[::-1, axis].tolist(),
              (k[2:] * (k[2:] - 1) * c[2:])[::-1, axis].tolist()) for axis in (0, 1)))
 
-    def evaluate(self, t: float):
+    def values(self, t: float) -> list:
+        """``[[x, ẋ, ẍ], [y, ẏ, ÿ]]`` at absolute time ``t`` (Horner), Python floats."""
         tau = t - self.t0
         out = []
         for table in self._tables:
@@ -157,7 +158,10 @@ class _Piece:
                     acc = acc * tau + c
                 values.append(acc)
             out.append(values)
-        (px, vx, ax), (py, vy, ay) = out
+        return out
+
+    def evaluate(self, t: float):
+        (px, vx, ax), (py, vy, ay) = self.values(t)
         return np.array([px, py]), np.array([vx, vy]), np.array([ax, ay])
 
 
@@ -400,22 +404,34 @@ class CrossingTrajectory:
         ``q̈_d = −B⁻¹(A ẍ_d + b)``."""
         return self.references(t)[3:]
 
-    def references(self, t: float):
-        """``(x_d, ẋ_d, ẍ_d, q_d, q̇_d, q̈_d)`` at ``t`` in one pass (the per-tick call), as
-        read-only arrays memoized by time: the plan is a pure function of time, and every
-        run that shares it (a campaign's worker plans once) asks for it at the same tick
-        times. At most :data:`MAX_MEMOIZED_REFERENCES` times are kept."""
+    def reference_table(self, t: float) -> np.ndarray:
+        """The references at ``t`` as one read-only 6 × 2 array, rows ``x_d, ẋ_d, ẍ_d, q_d,
+        q̇_d, q̈_d`` (the per-tick call of the trajectory source), memoized by time: the
+        plan is a pure function of time, and every run that shares it (a campaign's worker
+        plans once) asks for it at the same tick times. At most
+        :data:`MAX_MEMOIZED_REFERENCES` times are kept."""
         found = self._references_memo.get(t)
         if found is not None:
             return found
-        x, x_dot, x_ddot = self.cartesian(t)
-        q, q_dot, q_ddot = self.robot.joint_motion(x, x_dot, x_ddot)
-        found = (x, x_dot, x_ddot, np.array(q), np.array(q_dot), np.array(q_ddot))
-        for array in found:
-            array.flags.writeable = False
+        if t <= 0.0:
+            (px, _, _), (py, _, _) = self.pieces[0].values(0.0)
+            vx = vy = ax = ay = 0.0
+        elif t >= self.duration:
+            (px, _, _), (py, _, _) = self.pieces[-1].values(self.duration)
+            vx = vy = ax = ay = 0.0
+        else:
+            (px, vx, ax), (py, vy, ay) = self._piece(t).values(t)
+        q, q_dot, q_ddot = self.robot.joint_motion((px, py), (vx, vy), (ax, ay))
+        found = np.array([[px, py], [vx, vy], [ax, ay], q, q_dot, q_ddot])
+        found.flags.writeable = False
         if len(self._references_memo) < MAX_MEMOIZED_REFERENCES:
             self._references_memo[t] = found
         return found
+
+    def references(self, t: float):
+        """``(x_d, ẋ_d, ẍ_d, q_d, q̇_d, q̈_d)`` at ``t`` in one pass: the rows of
+        :meth:`reference_table` (read-only)."""
+        return tuple(self.reference_table(t))
 
     def assembly_mode(self, t: float) -> int:
         """Planned assembly mode: the initial one, flipped at each planned crossing."""
@@ -510,6 +526,14 @@ class HoldPosition:
 
     def references(self, t: float):
         return (*self.cartesian(t), *self.joint(t))
+
+    def reference_table(self, t: float) -> np.ndarray:
+        """:meth:`CrossingTrajectory.reference_table`: the rest point, its joint angles,
+        zero rates (read-only)."""
+        table = np.zeros((6, 2))
+        table[0], table[3] = self.point, self._q
+        table.flags.writeable = False
+        return table
 
     def assembly_mode(self, t: float) -> int:
         return self.initial_assembly_mode

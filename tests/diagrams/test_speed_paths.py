@@ -75,14 +75,19 @@ def test_memoized_references_are_the_plan_and_read_only():
     setup = load_scenario().validate()
     plan = setup.trajectory
     t = 0.3217
+    assert plan.reference_table(t) is plan.reference_table(t)  # evaluated once
     first = plan.references(t)
-    assert plan.references(t) is first  # the same tuple: evaluated once
     x, x_dot, x_ddot = plan.cartesian(t)
     q, q_dot, q_ddot = setup.robot.joint_motion(x, x_dot, x_ddot)
     for memoized, fresh in zip(first, (x, x_dot, x_ddot, q, q_dot, q_ddot), strict=True):
         np.testing.assert_array_equal(memoized, fresh)
         with pytest.raises(ValueError, match="read-only"):
             memoized[0] = 0.0
+    for t in (-0.5, 0.0, plan.duration, plan.duration + 1.0):  # at rest before and after
+        x, x_dot, x_ddot = plan.cartesian(t)
+        np.testing.assert_array_equal(plan.reference_table(t)[:3], [x, x_dot, x_ddot])
+        np.testing.assert_array_equal(plan.reference_table(t)[3:],
+                                      setup.robot.joint_motion(x, x_dot, x_ddot))
 
 
 @pytest.mark.parametrize("name", ROBOTS)
