@@ -41,6 +41,15 @@ FLOAT_FUNCTIONS = {"sqrt": math.sqrt, "sin": math.sin, "cos": math.cos, "tanh": 
 COMPILED = numba is not None and not numba.config.DISABLE_JIT
 
 
+_FLOAT_ONLY = frozenset((float,))
+
+
+def all_floats(values) -> bool:
+    """Whether every entry of ``values`` is a Python float: the inputs the float route of a
+    kernel takes (AutoDiffXd, and NumPy scalars, take the generic route)."""
+    return _FLOAT_ONLY.issuperset(map(type, values))
+
+
 def float_kernel(kernel):
     """The float route of ``kernel`` (module docstring): its code with :data:`FLOAT_FUNCTIONS`
     for the generic elementary functions, compiled by Numba (``njit``, cached on disk)

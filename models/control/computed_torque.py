@@ -56,7 +56,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.compiled import float_kernel
+from models.compiled import all_floats, float_kernel
 from models.control.generic import check_threshold
 from models.mechanisms.five_bar import FiveBar
 from models.scalar import atan2, cos, sin, sqrt, tanh, unpack2, value_of
@@ -281,8 +281,7 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
     smoothing = (robot.friction_smoothing_velocity if friction_smoothing_velocity is None
                  else friction_smoothing_velocity)
     scalars = (x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, v0, v1)
-    kernel = (_computed_torque_on_floats if all(type(v) is float for v in scalars)
-              else computed_torque_kernel)
+    kernel = _computed_torque_on_floats if all_floats(scalars) else computed_torque_kernel
     (tau1, tau2, sigma, sigma_s, inverse_condition, kx, ky, xdd1, xdd2, dropped, px1, px2,
      status) = kernel(robot.geometry_kernel_constants, robot.dynamics_kernel_constants, code,
                       *scalars, float(epsilon), float(epsilon_s), float(smoothing))

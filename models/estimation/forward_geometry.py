@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.compiled import float_kernel
+from models.compiled import all_floats, float_kernel
 from models.mechanisms.five_bar import FiveBar
 from models.scalar import atan2, cos, sin, sqrt, unpack2, value_of
 
@@ -119,8 +119,7 @@ def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_reference,
     kernel, :func:`velocity_estimate_kernel`: compiled on Python floats, as written on
     AutoDiffXd."""
     scalars = (*unpack2(x), *unpack2(q), *unpack2(q_dot), *unpack2(x_dot_reference))
-    kernel = (_velocity_estimate_on_floats if all(type(v) is float for v in scalars)
-              else velocity_estimate_kernel)
+    kernel = _velocity_estimate_on_floats if all_floats(scalars) else velocity_estimate_kernel
     x_dot0, x_dot1, sigma = kernel(robot.geometry_kernel_constants, *scalars, float(epsilon))
     return np.array([x_dot0, x_dot1]), sigma
 
