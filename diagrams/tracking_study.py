@@ -28,10 +28,17 @@ from diagrams.simulation import simulate
 from models.config.campaign import expand_campaign
 
 
+def threshold_key(scenario) -> str:
+    """The controller key the thresholds' study sets with ``ε_s``: ``epsilon`` (five-bar,
+    on ``1/κ(A)``) or ``epsilon_p`` (slotted five-bar, on ``|ρ|`` [m])."""
+    return "epsilon_p" if hasattr(scenario.controller, "epsilon_p") else "epsilon"
+
+
 def perturbed_scenarios(campaign_file, *, kind: str, epsilon: float | None = None,
                         runs: int | None = None) -> list:
     """One scenario per random sample of the campaign (its first ``runs`` samples, each
-    grid point), with ``controller.kind = kind`` and, if given, ``ε = ε_s = epsilon``."""
+    grid point), with ``controller.kind = kind`` and, if given, the threshold
+    (:func:`threshold_key`) and ``ε_s`` set to ``epsilon``."""
     scenarios, seen = [], set()
     for run in expand_campaign(load_campaign(campaign_file), runs=runs):
         key = (run.parameters["sample"], run.parameters["grid_point"])
@@ -41,7 +48,8 @@ def perturbed_scenarios(campaign_file, *, kind: str, epsilon: float | None = Non
         scenario = load_scenario_file(text=run.scenario_yaml)
         scenario.controller.kind = kind
         if epsilon is not None:
-            scenario.controller.epsilon = scenario.controller.epsilon_s = float(epsilon)
+            setattr(scenario.controller, threshold_key(scenario), float(epsilon))
+            scenario.controller.epsilon_s = float(epsilon)
         scenarios.append(scenario)
     return scenarios
 
@@ -69,10 +77,12 @@ def summarize(metrics: list[dict], *, torque_limit: float | None = None) -> dict
 
 def epsilon_sweep(sweep_file, *, kind: str, runs: int | None = None,
                   torque_limit: float | None = None) -> dict[float, dict]:
-    """:func:`summarize` per ε of the sweep campaign's grid (``ε = ε_s``)."""
+    """:func:`summarize` per threshold of the sweep campaign's grid (``ε = ε_s``, or
+    ``ε_p = ε_s`` on the slotted five-bar)."""
     by_epsilon: dict[float, list] = {}
     for scenario in perturbed_scenarios(sweep_file, kind=kind, runs=runs):
-        by_epsilon.setdefault(scenario.controller.epsilon, []).append(scenario)
+        threshold = getattr(scenario.controller, threshold_key(scenario))
+        by_epsilon.setdefault(threshold, []).append(scenario)
     return {eps: summarize(run_metrics(group), torque_limit=torque_limit)
             for eps, group in sorted(by_epsilon.items())}
 

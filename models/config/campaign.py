@@ -54,6 +54,7 @@ Short names (:data:`ALIASES`) stand for key paths and keep the shipped campaigns
 ``epsilon``, ``epsilon_s``          ``controller.epsilon``, ``controller.epsilon_s``
 ``epsilon_p``                       ``controller.epsilon_p`` (slotted) [m]
 ``epsilon_both``                    ``controller.epsilon`` and ``controller.epsilon_s``
+``epsilon_p_both``                  ``controller.epsilon_p`` and ``controller.epsilon_s`` (slotted)
 ``natural_frequency``               ``controller.natural_frequency`` [rad/s]
 ``damping_ratio``                   ``controller.damping_ratio``
 =================================== ==================================================
@@ -226,6 +227,7 @@ ALIASES: dict[str, tuple[str, ...]] = {
     "inertia_scale": ("controller.model_scale.inertia[0]",
                       "controller.model_scale.inertia[1]"),
     "epsilon_both": ("controller.epsilon", "controller.epsilon_s"),
+    "epsilon_p_both": ("controller.epsilon_p", "controller.epsilon_s"),
 }
 #: Aliases of the robot-with-massive-links scales: a column only in the campaigns that
 #: vary them (the five-bar schema always has the keys).
