@@ -3,104 +3,137 @@ open problem of the paper's conclusion — and the same for the LPJTS threshold 
 
 Both thresholds act on ``r = 1/κ(A)``. Where ``r > 2ε`` the law is the classical model,
 which divides the kernel component of the platform's wrench by ``e2 = r e1``; where
-``r < ε`` it uses the kernel-free (extended, projected) model. Two bounds follow, each
-evaluated at every planned crossing and the tightest kept (``ε = ε_s`` throughout, as the
-paper and the campaigns use them):
+``r < ε`` it uses the kernel-free (extended, projected) model. Each bound is evaluated at
+every planned crossing and the tightest kept (``ε = ε_s`` throughout, as the paper and the
+campaigns use them). Inputs: the plan, the gains ``Kp = ωn²``, ``Kd = 2ζωn``, the period
+``T``, the encoder count ``Δ`` and delay ``d``, the torque limit ``τ_lim`` (the robot's
+``torque_limit``, else :data:`DEFAULT_TORQUE_LIMIT`), the declared uncertainty ``U_k``
+(``controller.uncertainty``) and, for ``robust_tracking``, its adaptation (γ, λ).
 
-**Lower end — the torque a bounded tracking error demands.** A command ``u`` that is not
-the plan's (tracking error, sensors) is inconsistent with the loop closure along the
-kernel: the classical ``ẍ = −A⁻¹(Bu + b)`` has ``v2ᵀ ẍ = −u2ᵀ(Bu + b)/e2``, and the
-platform's inertial wrench along ``v2`` is divided by ``e2`` once more in
-``τ = τ_a − B A⁻ᵀ m ẍ``: the inconsistent part ``δu`` costs
-``|τ| ≈ m b² |δu| / e2²`` (``b = max B_ii``). In the band ``ε ≤ r ≤ 2ε`` the factors
-``σ σ_s = (r/ε − 1)²`` make ``σ σ_s / r²`` largest at ``r = 2ε``, so the peak is
-``m b² |δu| / (4 ε² e1²)``. It must fit in the torque the plan leaves,
-``τ_lim − τ_plan``:
+**Lower end — the torque the law demands in the band (T1).** In the band
+``ε ≤ r ≤ 2ε`` the classical ``ẍ = −A⁻¹(Bu + b)`` divides the command's kinematic
+inconsistency ``δ = u2ᵀ(B u + b)`` by ``e2`` and ``τ = τ_a − B A⁻ᵀ m ẍ`` divides the
+platform's inertial wrench by ``e2`` once more, scaled by ``σ σ_s = (r/ε − 1)²``:
+``|τ − τ*| ≈ m ‖B u2‖ σ σ_s |δ| / e2²``, largest at ``r = 2ε`` for a given ``δ``. On the
+plan ``δ = O(e2)``; what makes it finite is the state the law *sees* being off the plan:
 
-    ``ε_min = (b / (2 e1)) · sqrt(m |δu| / (τ_lim − τ_plan))``          (T1)
+- the encoders: ``±Δ/2`` on each angle, ``±Δ/T`` on each backward-difference rate;
+- the delay, for a law that does not predict it: angles ``dT`` old, rates ``dT + T/2``;
+- the tracking error the declared uncertainty leaves at that instant (U), and inside the
+  window the error the law's own dropped torque builds there (W);
+- and, through the estimator, the amplification of all of these: ``x`` is the forward
+  geometry of the seen angles (near the locus a count moves it ``≈ √(2 l2 Δ)`` along
+  ``ker A``) and ``ẋ = −A⁻¹B q̇`` has its kernel component ``u2ᵀB δq̇ / e2``, which enters
+  ``b`` (quadratic in the velocities) and so ``δ``.
 
-(``b |δu|`` is ``‖u2ᵀB‖₁ |δu|`` when each joint's error is at its worst).
+The closed form above is the first order of this for the paper's point-mass model
+(:func:`torque_lower_bound`); the tool evaluates the law itself
+(:func:`band_peak_torque`): at the instants where the plan's ``r`` passes
+``f · 2ε`` (:data:`BAND_POINTS`, ``f`` from 0.6 to 2: the seen state may be ahead of or
+behind the plan), for every sign of each joint's angle and rate error, the state the
+controller would see (forward-geometry branch nearest the plan, ``ẋ`` blended by ``σ`` as
+:class:`blocks.state_estimator.FiveBarStateEstimator` does) and the command
+``u = q̈_d + Kp(q_d − q) + Kd(q̇_d − q̇)`` formed from the plan, and requires
 
-``|δu| = Kp e_b + Kd ė_b`` is the outer loop's answer to the bounded error: the error a
-model error leaves under computed torque, ``e_b = Δτ/(Z ωn²)`` with ``Δτ = U_Z Z |q̈_d| +
-U_f |f| + U_m |τ_platform|`` (declared ``controller.uncertainty``, maxima over the plan)
-plus the encoder's half count and the delay's ``|q̇_d| d T`` (when the law does not
-predict it away); ``ė_b = ωn e_b + Δ/T`` (the backward difference of one count).
-``τ_lim``: the robot's ``torque_limit``, else :data:`DEFAULT_TORQUE_LIMIT`. The
-closed form above is the paper robot's far from the locus; the tool evaluates the same
-expression on the plan at ``r = 2ε`` on both sides of each crossing, with the command's
-actual kinematic inconsistency there (``|u2ᵀ(B u + b)|`` for the command a late sample
-gives, when the law does not predict the delay) and the uncertainty's acceleration error
-along the kernel ``|u2ᵀ B M⁻¹ Δτ|`` (``O(e2)``: the robot's own motion is consistent).
-Sampling adds a floor: the band ``[ε, 2ε]`` is crossed at the rate ``ṙ`` of the plan and
-must hold at least one tick, ``ε ≥ ṙ T`` (else ``σ`` jumps from 1 to 0 between two
-ticks).
+    ``max |τ_j| ≤ τ_lim``                                                (T1)
 
-**Upper end — the error of the kernel-free model over the window it opens.** Evaluated on
-the plan itself (``u = q̈_d``, no feedback), the law with threshold ``ε`` differs from the
-exact inverse dynamics ``τ*`` (the classical law, consistent on the plan) only inside
-``r < 2ε``: ``Δτ_ε(t) = τ_ε(t) − τ*(t)``, the torque the projection drops (and, inside
-``r < ε``, the extended model's ``ẍ`` error). It accelerates the joints by
-``a = M⁻¹ Δτ_ε`` (``M⁻¹`` the true joint mobility :func:`joint_mobility`, finite on the
-locus, so a torque the robot cannot turn into motion costs nothing). Inside the window the
-projection drops the kernel component of the feedback as well, so the error builds open
-loop from the window's entry ``t_in``: ``e_ε(t) = ∫_{t_in}^{t} (t − s) a(s) ds``
-(:func:`open_loop_window_error`). The window is wide enough to err when that error reaches
-the error the model uncertainty already costs, ``e_b = max |M⁻¹ Δτ_U| / ωn²``:
+``ε_min`` is the lower end of the widest range of ``ε`` where (T1) holds
+(:func:`admissible_range`; for the paper's law (W) grows with ``ε`` and (T1) can bind at
+the upper end too). Sampling adds a floor: the band is crossed at the plan's rate ``ṙ``
+and must hold at least one tick, ``ε ≥ ṙ T``.
 
-    ``ε_max = max {ε : max_t |e_ε(t)| ≤ e_b}``                          (T2)
+(U) **The error at the window, not the error far from it.** Under computed torque a
+relative error ``δ̃_k`` of base parameter ``k`` (regressor column ``Y_k``: ``Z1 q̈1``,
+``Z2 q̈2``, the platform's torque, ``f1``, ``f2``) leaves ``ë + Kd ė + Kp e = M⁻¹ Y_k δ̃_k``
+with ``M⁻¹`` the true joint mobility (:func:`joint_mobility`, finite on the locus and
+losing rank along ``B u2``: the robot cannot err along the direction the law divides
+by ``e2``). With ``h`` the impulse response of the outer loop:
 
-(bisection on ``log ε``; ``e_ε`` grows with ``ε``). The law's own structure enters: the
-paper's projection drops the actuator-side torque too and reaches ``e_b`` at
-``ε ≈ 0.15`` on the paper's plan, where ``robust_tracking``'s share projection stays below
-it up to ``ε ≈ 0.3`` (then (T3) binds).
+    ``e_U(t) = Σ_k B_k |(h * a_k)(t)|,  ė_U(t) = Σ_k B_k |(ḣ * a_k)(t)|,
+    a_k = M⁻¹ Y Φ e_k``                                                  (U)
 
-The window is also where the loop is open along the kernel: the projection drops the
-kernel part of the *feedback* and the estimator takes the kernel velocity from the plan
-(:class:`blocks.state_estimator.FiveBarStateEstimator`, same ``ε``). An error that enters
-it is corrected only after it. A window no longer than the outer loop's settling time
-``T_s`` (2 % of the peak of ``h``; ``ωn T_s ≈ 6.6`` critically damped) is a transient the
-loop already has; ``1/κ`` passes through the band at the rate ``ṙ = |d(1/κ)/dt|`` of the
-plan, so the window ``r < 2ε`` lasts ``4ε/ṙ``:
+with ``B_k = U_k/(1 − U_k)`` (a model scale in ``[1 − U, 1 + U]``) and ``Φ = I`` for the
+paper's law. The previous version used the static far-from-locus error
+``max |M⁻¹ Δτ_U| / ωn²`` (or no tracking error at all, only the count); measured on the
+second trajectory that put ``ε_min`` below the swept success range.
+
+(R) **The adapted law's residual.** ``robust_tracking`` adapts ``δ`` by
+``δ̇ = γ Yᵀ s``, ``s = ė + λ e``, where ``σ_s = 1``. For an adaptation slow against the
+loop (averaging), ``s ≈ (λ/Kp) M⁻¹ Y δ̃`` (the static gain of ``(p + λ)/(p² + Kd p + Kp)``),
+so the parameter error left at ``t`` is ``δ̃(t) = Φ(t) δ̃(0)`` with
+
+    ``Φ̇ = −γ (λ/Kp) Yᵀ M⁻¹ Y Φ``   where ``r ≥ 2ε``,   ``Φ̇ = 0`` inside   (R)
+
+(:func:`adaptation_residual`): the parameters the plan excites before the window are
+learnt at the rate ``γ λ Y_kᵀ M⁻¹ Y_k / Kp`` (friction in about 0.1 s on the paper's
+plan, the inertias slower), and (U) with this ``Φ`` is the adapted law's error at the
+crossing (3.7 mrad at the paper's first crossing against 10 mrad without adaptation,
+0.1 mrad at its second). (R) ignores the box of (A), which only helps.
+
+(W) **The window's own error.** Inside ``r < 2ε`` the projection drops the kernel
+component of the feedback; the torque ``Δτ_ε = τ_ε − τ*`` the law drops on the plan
+accelerates the joints by ``M⁻¹ Δτ_ε`` and builds, open loop from the window's entry,
+``e_W(t) = ∫_{t_in}^{t} (t − s) a(s) ds`` (:func:`open_loop_window_profile`); its
+component along ``u2ᵀB`` (the one the feedback does not correct) adds to (U) at the exit
+side of the band. Negligible for ``robust_tracking`` (share projection), a few mrad for
+the paper's law.
+
+**Upper end — the error of the kernel-free model over the window it opens (T2).** On
+the plan (``u = q̈_d``, no feedback) the law with threshold ``ε`` differs from ``τ*`` only
+inside ``r < 2ε``; the window is wide enough to err when the error (W) reaches the error
+the model uncertainty already costs, ``e_b = max |M⁻¹ Δτ_U| / ωn²`` (with
+``Δτ_U = Σ_k U_k |Y_k|``):
+
+    ``ε_max = max {ε : max_t |e_W(t)| ≤ e_b}``                          (T2)
+
+(bisection on ``log ε``). The paper's projection drops the actuator-side torque too and
+reaches ``e_b`` at ``ε ≈ 0.15`` on the paper's plan, where ``robust_tracking``'s share
+projection stays below it up to ``ε ≈ 0.3`` (then (T3) binds).
+
+The window is also where the loop is open along the kernel. A window no longer than the
+outer loop's settling time ``T_s`` (2 % of the peak of ``h``; ``ωn T_s ≈ 6.6`` critically
+damped) is a transient the loop already has; ``r`` passes through the band at the plan's
+rate ``ṙ``, so the window ``r < 2ε`` lasts ``4ε/ṙ``:
 
     ``ε_max = min(ε_max(T2), ṙ T_s / 4)``                               (T3)
 
 **Recommended** value: the geometric mean ``sqrt(ε_min ε_max)``, the point farthest from
-both ends in ratio. An empty interval (``ε_min > ε_max``) is reported as such, with the
+both ends in ratio. An empty interval (``ε_min ≥ ε_max``) is reported as such, with the
 recommendation at ``ε_min`` (the torque bound is the hard one).
 
-**What (T1) leaves out.** The feedback's own inconsistency: near the locus the outer loop
-asks ``Kp e + Kd ė`` along the kernel of the joints, which the robot cannot realize there.
-On a perturbed draw of the second trajectory at ``ε = 0.034`` it is 3 to 8 times the
-encoder term (error 3.5 mrad, 0.13 rad/s at the window's exit), and the peak torque
-reaches 5 N·m against the 3 N·m the bound was solved for. Bounding it with the declared
-uncertainty's error ``e_b`` (no credit for an adaptation) moves ``ε_min`` to about 0.27
-on the paper's plan, an empty interval; a bound on the adapted law's residual error at
-the crossing is what is missing.
+**Validity, measured** (20 perturbed draws of ``epsilon_sweep`` /
+``second_crossing_epsilon_sweep``, success = crossing as planned with peak torque ≤ 3 N·m):
+for ``robust_tracking`` the predicted ``ε_min`` lies in the swept success range on both
+trajectories (paper 0.052 against the swept transition between 0.04 and 0.045; second
+trajectory 0.044 against 0.03-0.04); for the paper's law it is 10-20 % low (0.064 and
+0.058 against a transition between 0.065 and 0.075 on both): the error that builds
+inside its window under model error (up to 16 mrad, 0.3 rad/s at the exit on the worst
+draws) is larger than (U) + (W) account for, where the kernel feedback is dropped but the
+model error keeps acting.
 
-**LPJTS** (:func:`lpjts_thresholds`): the same two bounds on ``|ρ|`` [m], with ``Jd``'s
-singular value ``|ρ|`` in place of ``e2``: the slot's inertia ``I_θ`` divided by ``ρ``
-once in ``θ̈ = u⊥·e/ρ`` and once in ``μ = σ_s w_p,θ/ρ``; (T1) becomes
-``ρ_min = (1/2) sqrt(I_θ |δa| / ((τ_lim − τ_plan)/‖J‖))`` with ``δa`` the platform
-acceleration inconsistency ``‖A⁻¹B‖ |δu|`` and ``‖J‖ = ‖B A⁻ᵀ‖`` mapping the platform
-force to joint torque; (T2) as above on the slotted plan. Measured on the shipped arch
-(ideal encoders, nominal model): the upper end (2.4 mm) is where the error starts to grow
-(0.34 mrad at 2.4 mm, 2.3 at 5 mm, 34 at 10 mm), but with ideal encoders (T1) has no
-noise and falls to the sampling floor (0.19 mm), where the law demands 660 N·m; the
-torque stays within 3 N·m only from about 1.5-2.4 mm. The sampled loop's own command
-inconsistency (the zero-order hold's), which (T1) does not model, sets that end.
+**LPJTS** (:func:`lpjts_thresholds`): the same bounds on ``|ρ|`` [m], ``Jd``'s singular
+value ``|ρ|`` in place of ``e2`` (the classical ``θ̈ = u⊥·e/ρ`` and the projection's
+``σ_s w_p,θ/ρ`` divide the slot's inertial torque ``I_θ θ̈`` twice by ``ρ``); (T1) by
+:func:`lpjts_band_peak_torque` (the seen state: the plan one delay earlier, the slider
+off by the uncertainty's error along the slot, the encoders' counts, ``(θ, ρ)`` from the
+slot encoder); (T2), (T3) as above on the slotted plan. The previous (T1) had only the
+encoders' count in ``δu`` and no delay, so with ideal encoders it fell to the sampling
+floor (0.19 mm), where the law demands 660 N·m.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from models.control.computed_torque import JointGains, five_bar_torque
-from models.control.lpjts import planned_lpjts_torque
-from models.control.tracking import ModelUncertainty
+from models.control.lpjts import lpjts_torque, planned_lpjts_torque
+from models.control.tracking import ModelUncertainty, tracking_lags
+from models.estimation.forward_geometry import end_effector_velocity_estimate, select_branch
+from models.mechanisms.slotted_five_bar import SlottedState
 
 #: Torque limit [N·m] when the robot declares none (the paper's actuators reach about
 #: 2.5 N·m on its experiment; the laws' campaigns peak at 2.53).
@@ -112,11 +145,13 @@ WINDOW_MARGIN = 0.2
 SEARCH_RANGE = (1e-3, 0.49)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LoopSpecification:
     """What the bounds depend on besides the plan: gains, control period [s], encoder
     counts per revolution (0 = ideal), transport delay [samples], whether the law
-    predicts the delay away, torque limit [N·m] and the declared model uncertainty."""
+    predicts the delay away, torque limit [N·m], the declared model uncertainty and, for
+    an adaptive law, its adaptation gain γ [1/(N·m·rad)] (0: none), error filter λ [1/s]
+    (``None``: ``ωn``) and learning margin on ``1/κ`` (``None``: where ``σ_s = 1``)."""
 
     gains: JointGains
     period: float
@@ -125,6 +160,9 @@ class LoopSpecification:
     predicts_delay: bool
     torque_limit: float
     uncertainty: ModelUncertainty
+    adaptation_gain: float = 0.0
+    error_filter: float | None = None
+    learning_margin: float | None = None
 
     @property
     def natural_frequency(self) -> float:
@@ -133,6 +171,21 @@ class LoopSpecification:
     @property
     def damping_ratio(self) -> float:
         return self.gains.kd / (2.0 * self.natural_frequency)
+
+    @property
+    def filter_rate(self) -> float:
+        """λ [1/s] of the adaptation's error ``s = ė + λ e``."""
+        return self.natural_frequency if self.error_filter is None else float(self.error_filter)
+
+    def measurement_lags(self) -> tuple[float, float]:
+        """``(angle, rate)`` [s]: how old the law's view of ``q`` and ``q̇`` is, ``d T`` and
+        ``d T + T/2`` for quantized encoders (the backward difference is the mean rate over
+        the last period, :func:`models.control.tracking.tracking_lags`); ``(0, 0)`` when
+        the law predicts the measurement to the present ((P))."""
+        if self.predicts_delay:
+            return 0.0, 0.0
+        return tracking_lags(period=self.period, delay_samples=self.delay_samples,
+                             quantized=self.counts_per_revolution > 0)
 
     @property
     def count(self) -> float:
@@ -155,6 +208,21 @@ def impulse_response(t: np.ndarray, gains: JointGains) -> np.ndarray:
     return (np.exp(-a * t) - np.exp(-b * t)) / (b - a)
 
 
+def impulse_response_rate(t: np.ndarray, gains: JointGains) -> np.ndarray:
+    """``ḣ(t)``, the time derivative of :func:`impulse_response` (``ḣ(0) = 1``)."""
+    wn = math.sqrt(gains.kp)
+    zeta = gains.kd / (2.0 * wn)
+    t = np.asarray(t, float)
+    if abs(zeta - 1.0) < 1e-9:
+        return (1.0 - wn * t) * np.exp(-wn * t)
+    if zeta < 1.0:
+        wd = wn * math.sqrt(1.0 - zeta * zeta)
+        return np.exp(-zeta * wn * t) * (np.cos(wd * t) - zeta * wn / wd * np.sin(wd * t))
+    root = wn * math.sqrt(zeta * zeta - 1.0)
+    a, b = zeta * wn - root, zeta * wn + root
+    return (b * np.exp(-b * t) - a * np.exp(-a * t)) / (b - a)
+
+
 def settling_time(gains: JointGains, fraction: float = 0.02) -> float:
     """The time [s] after which the impulse response ``h`` of the outer loop stays below
     ``fraction`` of its peak (critically damped: ``ωn t ≈ 6.64`` for 2 %)."""
@@ -173,21 +241,6 @@ def torque_lower_bound(*, platform_mass: float, b: float, e1: float, command_err
     return b / (2.0 * e1) * math.sqrt(platform_mass * command_error / torque_margin)
 
 
-def error_budget(spec: LoopSpecification, *, inertia, max_acceleration, max_friction,
-                 max_platform_torque, max_joint_velocity) -> tuple[float, float, float]:
-    """``(e_b [rad], ė_b [rad/s], |δu| [rad/s²])`` of (T1)/(T2) for the smallest proximal
-    inertia ``inertia`` and the plan's maxima (per joint, the worst joint)."""
-    u = spec.uncertainty
-    delta_tau = (u.inertia * inertia * max_acceleration + u.friction * max_friction
-                 + u.mass * max_platform_torque)
-    wn = spec.natural_frequency
-    e_b = delta_tau / (inertia * wn * wn) + 0.5 * spec.count
-    if not spec.predicts_delay:
-        e_b += max_joint_velocity * spec.delay_samples * spec.period
-    e_dot_b = wn * e_b + (spec.count / spec.period if spec.period > 0.0 else 0.0)
-    return e_b, e_dot_b, spec.gains.kp * e_b + spec.gains.kd * e_dot_b
-
-
 def window_error(times, acceleration_error, gains: JointGains) -> float:
     """``max_t |∫ h(t − s) a(s) ds|`` [rad] on a uniform grid ``times`` (rows of
     ``acceleration_error`` ``a = M⁻¹ Δτ`` [rad/s²] per joint), extended by ``5/ωn`` after
@@ -203,16 +256,18 @@ def window_error(times, acceleration_error, gains: JointGains) -> float:
     return worst
 
 
-def open_loop_window_error(times, acceleration_error, inside) -> float:
-    """``max_t |∫_{t_in}^{t} (t − s) a(s) ds|`` [rad] over each run of samples where
-    ``inside`` holds (the window, entered at ``t_in``): the error an acceleration error
-    ``a`` [rad/s², rows per joint] builds with no feedback, as inside the window where the
-    projection drops the kernel component of the feedback too."""
+def open_loop_window_profile(times, acceleration_error, inside):
+    """``(e, ė)`` per sample and joint [rad, rad/s]: ``∫_{t_in}^{t} (t − s) a(s) ds`` and
+    ``∫_{t_in}^{t} a(s) ds`` over each run of samples where ``inside`` holds (the window,
+    entered at ``t_in``), 0 elsewhere: the error an acceleration error ``a`` [rad/s², rows
+    per joint] builds with no feedback, as inside the window where the projection drops
+    the kernel component of the feedback too."""
     times = np.asarray(times, float)
     a = np.asarray(acceleration_error, float)
     dt = float(times[1] - times[0])
-    worst, index, n = 0.0, 0, len(times)
     inside = np.asarray(inside, bool)
+    error, rate = np.zeros_like(a), np.zeros_like(a)
+    index, n = 0, len(times)
     while index < n:
         if not inside[index]:
             index += 1
@@ -220,11 +275,16 @@ def open_loop_window_error(times, acceleration_error, inside) -> float:
         end = index
         while end < n and inside[end]:
             end += 1
-        t, seg = times[index:end, None], a[index:end]
+        t, seg = times[index:end].reshape(-1, *([1] * (a.ndim - 1))), a[index:end]
         first, moment = np.cumsum(seg, axis=0) * dt, np.cumsum(t * seg, axis=0) * dt
-        worst = max(worst, float(np.abs(t * first - moment).max()))
+        error[index:end], rate[index:end] = t * first - moment, first
         index = end
-    return worst
+    return error, rate
+
+
+def open_loop_window_error(times, acceleration_error, inside) -> float:
+    """``max_t |∫_{t_in}^{t} (t − s) a(s) ds|`` [rad] of :func:`open_loop_window_profile`."""
+    return float(np.abs(open_loop_window_profile(times, acceleration_error, inside)[0]).max())
 
 
 def _bisect_log(predicate, low: float, high: float, iterations: int = 30) -> float:
@@ -243,6 +303,40 @@ def _bisect_log(predicate, low: float, high: float, iterations: int = 30) -> flo
         else:
             b = mid
     return math.exp(a)
+
+
+def admissible_range(admissible, low: float, high: float, *, points: int = 16,
+                     iterations: int = 10) -> tuple[float, float]:
+    """The widest run ``[a, b] ⊂ [low, high]`` (on a log scale) where ``admissible(ε)``
+    holds: scanned on ``points`` log-spaced values, each end then refined by bisection
+    on ``log ε`` against its failing neighbour. ``(high, high)`` when it holds nowhere."""
+    grid = np.geomspace(low, high, points)
+    ok = [bool(admissible(float(e))) for e in grid]
+    best, start = None, None
+    for i, good in enumerate([*ok, False]):
+        if good and start is None:
+            start = i
+        elif not good and start is not None:
+            if best is None or grid[i - 1] / grid[start] > grid[best[1]] / grid[best[0]]:
+                best = (start, i - 1)
+            start = None
+    if best is None:
+        return float(high), float(high)
+    first, last = best
+    a, b = float(grid[first]), float(grid[last])
+    if first > 0:
+        bad, good = math.log(grid[first - 1]), math.log(a)
+        for _ in range(iterations):
+            mid = 0.5 * (bad + good)
+            bad, good = (bad, mid) if admissible(math.exp(mid)) else (mid, good)
+        a = math.exp(good)
+    if last < points - 1:
+        good, bad = math.log(b), math.log(grid[last + 1])
+        for _ in range(iterations):
+            mid = 0.5 * (bad + good)
+            good, bad = (mid, bad) if admissible(math.exp(mid)) else (good, mid)
+        b = math.exp(good)
+    return a, b
 
 
 def interval(lower: float, upper: float) -> dict:
@@ -266,25 +360,145 @@ def joint_mobility(A, B, inertia, platform_mass) -> np.ndarray:
     return b_inv @ AAt @ np.linalg.inv(K @ AAt + platform_mass * np.eye(2)) @ b_inv.T
 
 
+def adaptation_residual(regressor, mobility, learning, *, gain: float, filter_rate: float,
+                        kp: float, dt: float) -> np.ndarray:
+    """``Φ(t)`` (rows ``(n, 5, 5)``) of (R): the share of the initial parameter error
+    ``δ̃(0)`` the adaptation (A) has left at each sample, ``δ̃(t) = Φ(t) δ̃(0)``, from
+    ``Φ̇ = −γ (λ/Kp) Yᵀ M⁻¹ Y Φ`` (explicit Euler over ``dt``, as the law steps (A)) where
+    ``learning`` holds and ``Φ̇ = 0`` elsewhere (the law holds δ there). ``gain = 0``:
+    ``Φ = I`` (no adaptation, the paper's law)."""
+    Y, W = np.asarray(regressor, float), np.asarray(mobility, float)
+    n, _, k = Y.shape
+    phi = np.empty((n, k, k))
+    current = np.eye(k)
+    rate = gain * filter_rate / kp * dt
+    for i in range(n):
+        phi[i] = current
+        if rate > 0.0 and learning[i]:
+            current = current - rate * (Y[i].T @ W[i] @ Y[i]) @ current
+    return phi
+
+
+def error_response(times, acceleration, gains: JointGains) -> tuple[np.ndarray, np.ndarray]:
+    """``(e, ė)`` of ``ë + Kd ė + Kp e = a`` from rest: ``e = h * a``, ``ė = ḣ * a`` on the
+    uniform grid ``times`` (``acceleration`` rows per sample, any trailing shape;
+    trapezoidal weight at the present sample, where ``ḣ(0) = 1``)."""
+    times = np.asarray(times, float)
+    a = np.asarray(acceleration, float)
+    dt, n = float(times[1] - times[0]), len(times)
+    lags = np.arange(n) * dt
+    h, h_dot = impulse_response(lags, gains) * dt, impulse_response_rate(lags, gains) * dt
+    h[0], h_dot[0] = 0.5 * h[0], 0.5 * h_dot[0]  # trapezoidal at the present sample
+    flat = a.reshape(n, -1)
+    e, e_dot = np.empty_like(flat), np.empty_like(flat)
+    for column in range(flat.shape[1]):
+        e[:, column] = np.convolve(flat[:, column], h)[:n]
+        e_dot[:, column] = np.convolve(flat[:, column], h_dot)[:n]
+    return e.reshape(a.shape), e_dot.reshape(a.shape)
+
+
+def uncertainty_error(times, regressor, mobility, residual, bounds, gains: JointGains):
+    """``(e_U, ė_U)`` [rad, rad/s] per sample and joint (U): the worst tracking error the
+    declared uncertainty leaves at each instant, ``Σ_k B_k |h * a_k|`` with
+    ``a_k = M⁻¹ Y Φ e_k`` (the robot's response to a relative error of one in parameter
+    ``k`` as the adaptation leaves it) and ``B_k = U_k/(1 − U_k)`` the box of (A); the sign
+    of each parameter's error is the worst for each joint separately."""
+    a = parameter_accelerations(regressor, mobility, residual)
+    e, e_dot = error_response(times, a, gains)
+    b = np.asarray(bounds, float)
+    return np.abs(e) @ b, np.abs(e_dot) @ b
+
+
+def parameter_accelerations(regressor, mobility, residual) -> np.ndarray:
+    """``a_k = M⁻¹ Y Φ e_k`` [rad/s²] per sample, joint and parameter ``(n, 2, 5)``: the
+    joints' acceleration error a relative error of one in parameter ``k`` at the start
+    causes, as the adaptation leaves it (``Φ``, :func:`adaptation_residual`)."""
+    return np.einsum("nij,njk,nkl->nil", mobility, regressor, residual)
+
+
 def _plan_samples(trajectory, times):
     return [trajectory.references(float(t)) for t in times]
 
 
-def _uncertain_torque(model, sample, uncertainty: ModelUncertainty, smoothing, z):
-    """Per joint, the worst torque error ``U_Z Z |q̈| + U_f |f| + U_m |τ_platform|`` of the
-    declared uncertainty at a plan sample (``τ_platform`` from the share law)."""
+def _regressor(model, sample, smoothing, z) -> tuple[np.ndarray, np.ndarray]:
+    """``(Y, τ*)`` at a plan sample: the regressor of (A) (columns ``Z1 q̈1``, ``Z2 q̈2``,
+    the platform's torque, ``f1``, ``f2``) and the exact inverse dynamics ``τ*``."""
     x, x_dot, _, q, q_dot, q_ddot = sample
-    result = five_bar_torque(model, kind="robust_tracking", x=x, x_dot=x_dot, q=q,
-                             q_dot=q_dot, u=q_ddot, q_dot_d=q_dot, epsilon=1e-4,
-                             epsilon_s=1e-4, friction_smoothing_velocity=smoothing)
-    return (uncertainty.inertia * z * np.abs(q_ddot)
-            + uncertainty.friction * np.abs(model.friction_torque(q_dot, smoothing))
-            + uncertainty.mass * np.abs(result.platform_torque))
+    exact = five_bar_torque(model, kind="robust_tracking", x=x, x_dot=x_dot, q=q,
+                            q_dot=q_dot, u=q_ddot, q_dot_d=q_dot, epsilon=1e-4,
+                            epsilon_s=1e-4, friction_smoothing_velocity=smoothing)
+    f = model.friction_torque(q_dot, smoothing)
+    p = exact.platform_torque
+    Y = np.array([[z[0] * q_ddot[0], 0.0, p[0], f[0], 0.0],
+                  [0.0, z[1] * q_ddot[1], p[1], 0.0, f[1]]])
+    return Y, np.asarray(exact.torque, float)
+
+
+#: Signs of the worst-case measurement and tracking errors of (T1): each joint's angle and
+#: rate error independently ±.
+_SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=4)))
+#: Where (T1) looks in the band, as fractions of ``2ε`` on each side of a crossing: its
+#: outer edge (where ``σ σ_s / r²`` peaks for a given inconsistency) and inwards.
+BAND_POINTS = (2.0, 1.75, 1.5, 1.25, 1.0, 0.9, 0.8, 0.7, 0.6)
+
+
+def band_times(times, r, crossing_index: int, eps: float) -> list[float]:
+    """The instants [s] on each side of the crossing at sample ``crossing_index`` where the
+    plan's ``1/κ`` passes ``f · 2ε`` for ``f`` in :data:`BAND_POINTS` (linear
+    interpolation between samples; sides that never reach it are skipped)."""
+    found = []
+    n = len(r)
+    for step in (-1, 1):
+        for fraction in BAND_POINTS:
+            target = fraction * 2.0 * eps
+            k = crossing_index
+            while 0 <= k + step < n and r[k] < target:
+                k += step
+            if r[k] < target or k == crossing_index:
+                continue
+            inner = k - step
+            w = (target - r[inner]) / (r[k] - r[inner])
+            found.append(float(times[inner] + w * (times[k] - times[inner])))
+    return found
+
+
+def band_peak_torque(*, robot, model, kind, trajectory, instants, times, eps,
+                     spec: LoopSpecification, error, error_rate, smoothing) -> float:
+    """(T1): the largest ``|τ_j|`` [N·m] the law ``kind`` with ``ε = ε_s = eps`` demands
+    at the plan's ``instants`` (in the band, :func:`band_times`) when the state it sees is
+    the plan's (one delay earlier unless the law predicts it away) off by
+    ``±(e_U + Δ/2)`` in each joint angle and ``±(ė_U + Δ/T)`` in each joint rate
+    (``error``, ``error_rate``: (U) on the grid ``times``), with the estimator's
+    end-effector state: the forward-geometry branch nearest the plan, and
+    ``ẋ = −A⁻¹B q̇`` with its ``ker A`` component blended with the plan's by ``σ``."""
+    kp, kd = spec.gains.kp, spec.gains.kd
+    period = spec.period if spec.period > 0.0 else 1e-3
+    lag, rate_lag = spec.measurement_lags()
+    worst = 0.0
+    for t in instants:
+        _, x_dot_d, _, q_d, q_dot_d, q_ddot_d = trajectory.references(t)
+        x_seen, _, _, q_seen, _, _ = trajectory.references(t - lag)
+        q_dot_seen = trajectory.references(t - rate_lag)[4]
+        angle = np.array([np.interp(t, times, error[:, j]) for j in (0, 1)]) \
+            + 0.5 * spec.count
+        rate = np.array([np.interp(t, times, error_rate[:, j]) for j in (0, 1)]) \
+            + spec.count / period
+        for signs in _SIGNS:
+            q = q_seen + signs[:2] * angle
+            q_dot = q_dot_seen + signs[2:] * rate
+            x = select_branch(robot, q, x_seen).position
+            x_dot, _ = end_effector_velocity_estimate(robot, x, q, q_dot, x_dot_d, eps)
+            u = q_ddot_d + kp * (q_d - q) + kd * (q_dot_d - q_dot)
+            tau = five_bar_torque(model, kind=kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot, u=u,
+                                  q_dot_d=q_dot_d, epsilon=eps, epsilon_s=eps,
+                                  friction_smoothing_velocity=smoothing).torque
+            worst = max(worst, float(np.abs(tau).max()))
+    return worst
 
 
 def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind: str,
                      friction_smoothing_velocity=None) -> dict:
-    """The interval of (T1)-(T2) for the five-bar plan ``trajectory`` of ``robot``
+    """The interval of (T1)-(T3) for the five-bar plan ``trajectory`` of ``robot``
     tracked by the law ``kind`` (robust | robust_tracking) on the controller's ``model``.
     Returns ``{"epsilon": {...}, "epsilon_s": {...}, "crossings": [per crossing: the
     terms of the bounds], ...}``."""
@@ -295,109 +509,122 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
     wn = spec.natural_frequency
     times = np.arange(0.0, trajectory.duration, period)
     samples = _plan_samples(trajectory, times)
-    mobility = [joint_mobility(*robot.kinematic_matrices(s[0], s[3]), z, m) for s in samples]
-    uncertain = [_uncertain_torque(model, s, spec.uncertainty, smoothing, z) for s in samples]
-    # e_b: the error the declared model uncertainty leaves under computed torque.
-    e_b = max(float(np.abs(w @ d).max()) for w, d in zip(mobility, uncertain, strict=True)) \
-        / (wn * wn) + 0.5 * spec.count
-    planned = max(float(np.abs(_exact_torque(model, s, smoothing)).max()) for s in samples)
-    margin = spec.torque_limit - planned
-    noise = spec.gains.kd * (spec.count / period if spec.count else 0.0) \
-        + spec.gains.kp * 0.5 * spec.count
+    mobility, regressor, exact_all, r, kernel = [], [], [], [], []
+    for s in samples:
+        A, B = robot.kinematic_matrices(s[0], s[3])
+        mobility.append(joint_mobility(A, B, z, m))
+        U, singular, _ = np.linalg.svd(A)
+        r.append(singular[1] / singular[0])
+        row = U[:, 1] @ B  # u2ᵀB: the joint direction the projection leaves open loop
+        kernel.append(np.outer(row, row) / (row @ row))
+        Y, exact = _regressor(model, s, smoothing, z)
+        regressor.append(Y)
+        exact_all.append(exact)
+    mobility, regressor, r = np.array(mobility), np.array(regressor), np.array(r)
+    kernel = np.array(kernel)
+    bounds = np.asarray(spec.uncertainty.correction_bounds(), float)
+    # e_b of (T2): the error the declared uncertainty costs at its worst instant.
+    u = spec.uncertainty
+    weights = np.array([u.inertia, u.inertia, u.mass, u.friction, u.friction])
+    uncertain = np.abs(regressor) @ weights
+    e_b = float(np.abs(np.einsum("nij,nj->ni", mobility, uncertain)).max()) / (wn * wn) \
+        + 0.5 * spec.count
+    planned = float(np.abs(np.array(exact_all)).max())
+    adapts = spec.adaptation_gain > 0.0
+    cache: dict[float, tuple] = {}
+
+    def uncertainty_at(eps):
+        """(U) with the adaptation learning where it does at ``eps`` (see (R))."""
+        key = eps if adapts else 0.0
+        if key not in cache:
+            learning = r >= (2.0 * eps if spec.learning_margin is None else spec.learning_margin)
+            residual = adaptation_residual(regressor, mobility, learning,
+                                           gain=spec.adaptation_gain,
+                                           filter_rate=spec.filter_rate, kp=spec.gains.kp,
+                                           dt=period)
+            cache[key] = uncertainty_error(times, regressor, mobility, residual, bounds,
+                                           spec.gains)
+        return cache[key]
+
     settle = settling_time(spec.gains)
     lower, upper, details = SEARCH_RANGE[0], SEARCH_RANGE[1], []
     for crossing in trajectory.crossings:
         lo, hi = crossing.window
         lo, hi = max(0.0, lo - WINDOW_MARGIN), min(trajectory.duration, hi + WINDOW_MARGIN)
-        grid = np.arange(lo, hi + period / 2, period)
-        plan = _plan_samples(trajectory, grid)
-        exact = np.array([_exact_torque(model, s, smoothing) for s in plan])
-        lag = 0.0 if spec.predicts_delay else spec.delay_samples * period
-        local = [_kernel_terms(robot, model, s, trajectory.references(float(t) - lag)
-                               if lag > 0.0 else s, spec, smoothing, z, m)
-                 for t, s in zip(grid, plan, strict=True)]
-        r = np.array([t[0] for t in local])
-
-        def peak_torque(eps, r=r, local=local):
-            """(T1) at ``r = 2ε`` on both sides of the crossing, the worse one."""
-            worst, middle = 0.0, int(np.argmin(r))
-            for indices in (np.arange(0, middle + 1), np.arange(middle, len(r))):
-                k = int(indices[np.argmin(np.abs(r[indices] - 2.0 * eps))])
-                _, e1, bu2, bu2_sum, inconsistency = local[k]
-                e2 = 2.0 * eps * e1
-                worst = max(worst, m * bu2 * (bu2_sum * noise + inconsistency) / (e2 * e2))
-            return worst
-
-        eps_torque = 1.0 / _bisect_log(lambda inv: peak_torque(1.0 / inv) <= margin,
-                                       1.0 / SEARCH_RANGE[1], 1.0 / SEARCH_RANGE[0])
+        near = np.nonzero((times >= lo) & (times <= hi + period / 2))[0]
+        middle = int(np.argmin(np.abs(times - crossing.sign_change_time)))
         rate = _inverse_condition_rate(robot, trajectory, crossing.sign_change_time, period)
-        eps_min = max(eps_torque, rate * period)
-        weights = [joint_mobility(*robot.kinematic_matrices(s[0], s[3]), z, m) for s in plan]
+        grid = times[near]
+        plan = [samples[i] for i in near]
+        exact = np.array([exact_all[i] for i in near])
+        weights_near = mobility[near]
 
-        def small_enough(eps, plan=plan, exact=exact, grid=grid, weights=weights, r=r):
+        def window_profile(eps, plan=plan, exact=exact, grid=grid, weights=weights_near,
+                           r=r[near]):
+            """(W): the error the law's dropped torque builds on the plan, open loop in
+            the window ``r < 2ε``."""
             law = np.array([_law_torque(model, kind, s[0], s[1], s[3], s[4], s[5], eps,
                                         smoothing) for s in plan])
-            acceleration = np.array([w @ d for w, d in zip(weights, law - exact, strict=True)])
-            return open_loop_window_error(grid, acceleration, r < 2.0 * eps) <= e_b
+            acceleration = np.einsum("nij,nj->ni", weights, law - exact)
+            return open_loop_window_profile(grid, acceleration, r < 2.0 * eps)
+
+        def small_enough(eps):
+            return float(np.abs(window_profile(eps)[0]).max()) <= e_b
 
         eps_plan = _bisect_log(small_enough, *SEARCH_RANGE, iterations=16)
         eps_settle = rate * settle / 4.0
         eps_max = min(eps_plan, eps_settle)
+
+        def peak_torque(eps, middle=middle, near=near):
+            error, error_rate = uncertainty_at(eps)
+            error, error_rate = error.copy(), error_rate.copy()
+            # (W): the error the law's dropped torque builds in the window, open loop along
+            # u2ᵀB (the feedback acts on the rest).
+            window, window_rate = window_profile(eps)
+            error[near] += np.abs(np.einsum("nij,nj->ni", kernel[near], window))
+            error_rate[near] += np.abs(np.einsum("nij,nj->ni", kernel[near], window_rate))
+            return band_peak_torque(robot=robot, model=model, kind=kind,
+                                    trajectory=trajectory,
+                                    instants=band_times(times, r, middle, eps), times=times,
+                                    eps=eps, spec=spec, error=error, error_rate=error_rate,
+                                    smoothing=smoothing)
+
+        # (T1) between the sampling floor and the upper end: the widest range of ε where
+        # the band's torque fits the limit (it can bind at both ends: for the paper's law
+        # the window's own error, (W), grows with ε).
+        floor = max(SEARCH_RANGE[0], rate * period)
+        eps_torque, eps_torque_max = admissible_range(
+            lambda eps: peak_torque(eps) <= spec.torque_limit, floor, eps_max)
+        eps_min = max(eps_torque, rate * period)
+        eps_max = min(eps_max, eps_torque_max)
+        error, error_rate = uncertainty_at(eps_min)
+        at = middle
         details.append({"time": float(crossing.sign_change_time),
                         "inverse_condition_rate": rate,
                         "epsilon_min": float(eps_min), "epsilon_max": float(eps_max),
                         "epsilon_min_torque": float(eps_torque),
+                        "epsilon_max_torque": float(eps_torque_max),
                         "epsilon_min_sampling": float(rate * period),
                         "epsilon_max_plan_error": float(eps_plan),
                         "epsilon_max_settling": float(eps_settle),
+                        "uncertainty_error_at_crossing_rad": float(np.max(error[at])),
+                        "uncertainty_error_rate_at_crossing_rad_s": float(
+                            np.max(error_rate[at])),
                         "peak_torque_at_min_Nm": float(peak_torque(eps_min))})
         lower, upper = max(lower, eps_min), min(upper, eps_max)
     chosen = interval(lower, upper)
     for d in details:
         d["window_at_recommended_s"] = 4.0 * chosen["recommended"] / d["inverse_condition_rate"]
     return {"epsilon": chosen, "epsilon_s": dict(chosen), "kind": kind,
-            "error_budget_rad": e_b, "sensor_inconsistency_rad_s2": noise,
-            "torque_limit_Nm": spec.torque_limit, "planned_peak_torque_Nm": planned,
-            "torque_margin_Nm": margin, "settling_time_s": settle, "crossings": details}
-
-
-def _kernel_terms(robot, model, sample, measured, spec, smoothing, z, m):
-    """``(1/κ, e1, ‖B u2‖, ‖u2ᵀB‖₁, |u2ᵀ(B u + b)| + |u2ᵀ B M⁻¹ Δτ|)`` at a plan sample:
-    the factors of (T1) (``‖u2ᵀB‖₁ |δu|``: each joint's count error at its worst),
-    evaluated where the law sees the robot (``measured``: the plan one delay
-    earlier for a law that does not predict it, else the sample itself). The first term
-    is the kinematic inconsistency of the command ``u = q̈_d + Kp Δq + Kd Δq̇`` formed from
-    the late sample with the loop closure at that sample (0 up to ``O(e2)`` on time), the
-    second the uncertainty's acceleration error along the kernel."""
-    x, x_dot, _, q, q_dot, q_ddot = measured
-    A, B = robot.kinematic_matrices(x, q)
-    U, singular, _ = np.linalg.svd(A)
-    u2 = U[:, 1]
-    row = u2 @ B
-    _, _, _, q_now, q_dot_now, q_ddot_now = sample
-    u = (q_ddot_now + spec.gains.kp * (q_now - q) + spec.gains.kd * (q_dot_now - q_dot))
-    bias = robot.acceleration_bias(x, q, x_dot, q_dot)
-    kinematic = abs(float(row @ u + u2 @ bias))
-    mobility = joint_mobility(A, B, z, m)
-    model_error = float(np.abs(row @ mobility) @ _uncertain_torque(model, measured,
-                                                                    spec.uncertainty,
-                                                                    smoothing, z))
-    return (float(singular[1] / singular[0]), float(singular[0]), float(np.linalg.norm(row)),
-            float(np.abs(row).sum()), kinematic + model_error)
+            "error_budget_rad": e_b, "torque_limit_Nm": spec.torque_limit,
+            "planned_peak_torque_Nm": planned, "settling_time_s": settle,
+            "crossings": details}
 
 
 def _law_torque(model, kind, x, x_dot, q, q_dot, q_ddot, eps, smoothing):
     return five_bar_torque(model, kind=kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot, u=q_ddot,
                            q_dot_d=q_dot, epsilon=eps, epsilon_s=eps,
                            friction_smoothing_velocity=smoothing).torque
-
-
-def _exact_torque(model, sample, smoothing):
-    """The consistent inverse dynamics on the plan: the share law with a vanishing
-    threshold (on a consistent plan the division by ``e2`` is exact; only within
-    ``1/κ < 2·10⁻⁴`` of the locus, a fraction of a tick, is the kernel term dropped)."""
-    x, x_dot, _, q, q_dot, q_ddot = sample
-    return _law_torque(model, "robust_tracking", x, x_dot, q, q_dot, q_ddot, 1e-4, smoothing)
 
 
 def _inverse_condition_rate(robot, trajectory, t_s, dt) -> float:
@@ -414,17 +641,23 @@ def _inverse_condition_rate(robot, trajectory, t_s, dt) -> float:
 def loop_specification(setup) -> LoopSpecification:
     """The :class:`LoopSpecification` of a validated five-bar setup: its gains, period,
     encoders, whether its law predicts the delay (``robust_tracking`` with
-    ``tracking.predict_delay``), the robot's torque limit (else
-    :data:`DEFAULT_TORQUE_LIMIT`) and ``controller.uncertainty``."""
+    ``tracking.predict_delay``), its adaptation (``robust_tracking``: γ, λ and where it
+    learns), the robot's torque limit (else :data:`DEFAULT_TORQUE_LIMIT`) and
+    ``controller.uncertainty``."""
     c, sensors = setup.controller, setup.sensors
-    predicts = c.kind == "robust_tracking" and c.tracking.predict_delay
+    tracking = c.kind == "robust_tracking"
+    predicts = tracking and c.tracking.predict_delay
     u = c.uncertainty
+    law = setup.law
     return LoopSpecification(
-        gains=setup.law.gains, period=c.period,
+        gains=law.gains, period=c.period,
         counts_per_revolution=sensors.encoder_counts_per_revolution,
         delay_samples=sensors.delay_samples, predicts_delay=predicts,
         torque_limit=float(setup.robot.torque_limit or DEFAULT_TORQUE_LIMIT),
-        uncertainty=ModelUncertainty(inertia=u.inertia, mass=u.mass, friction=u.friction))
+        uncertainty=ModelUncertainty(inertia=u.inertia, mass=u.mass, friction=u.friction),
+        adaptation_gain=float(law.adaptation_gain) if tracking else 0.0,
+        error_filter=law.filter_rate if tracking else None,
+        learning_margin=law.learning_margin if tracking else None)
 
 
 def select_thresholds(setup) -> dict:
@@ -441,21 +674,23 @@ def select_thresholds(setup) -> dict:
 def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> dict:
     """(T1)-(T3) on ``|ρ|`` [m] for a validated slotted five-bar setup (``ε_p = ε_s``).
 
-    (T1): the classical ``θ̈ = u⊥·e/ρ`` and the projection's ``σ_s w_p,θ/ρ`` divide the
-    slot's inertial torque ``I_θ θ̈`` twice by ``ρ``; a command inconsistency ``δu`` (the
-    encoders' count, as for Type 2) costs ``‖B A⁻ᵀ u⊥‖ I_θ |u⊥·A⁻¹B δu| / ρ²``, largest
-    at ``|ρ| = 2ε``: ``ε_min = ½ sqrt(‖B A⁻ᵀ u⊥‖ I_θ ‖u⊥ᵀ A⁻¹ B‖ |δu| / margin)``.
-    (T2): the plan's dropped torque through the outer loop with the proximal inertia
-    ``Z`` (conservative: the slot adds inertia) against the uncertainty's error ``e_b``.
-    (T3): the window ``|ρ| < 2ε`` lasts ``4ε/|ρ̇(t_s)|`` ≤ the settling time.
+    (T1) as for Type 2 (:func:`lpjts_band_peak_torque`): the law's torque at ``|ρ|`` in
+    the band, at the state the controller sees (the plan one delay earlier, off by the
+    active encoders' count plus the uncertainty's error (U) and by the slot encoder's
+    count), against the torque limit. (U) here is the conservative ``h * |a|`` with
+    ``a = Δτ_U / Z`` (the slot adds inertia; ``Δτ_U`` the declared uncertainty on the
+    proximal inertias, the friction and the rest of the plan's torque). (T2): the plan's
+    dropped torque through the outer loop with ``Z`` against ``e_b``. (T3): the window
+    ``|ρ| < 2ε`` lasts ``4ε/|ρ̇(t_s)|`` ≤ the settling time.
     """
     from_setup = setup.scenario.controller
     robot, model, arch = setup.robot, setup.controller_model, setup.trajectory
+    sensors = setup.sensors
     unc = uncertainty or ModelUncertainty()
     spec = LoopSpecification(
         gains=setup.law.gains, period=from_setup.period,
-        counts_per_revolution=setup.sensors.encoder_counts_per_revolution,
-        delay_samples=setup.sensors.delay_samples, predicts_delay=False,
+        counts_per_revolution=sensors.encoder_counts_per_revolution,
+        delay_samples=sensors.delay_samples, predicts_delay=False,
         torque_limit=float(robot.five_bar.torque_limit or DEFAULT_TORQUE_LIMIT),
         uncertainty=unc)
     period = spec.period if spec.period > 0.0 else 1e-3
@@ -464,54 +699,157 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
     z = np.asarray(fb.proximal_inertias, float)
     times = np.arange(0.0, arch.duration, period)
     t_s = arch.crossing_time
-    exact, refs = [], []
+    exact, refs, rest, q_ddot, friction = [], [], [], [], []
     for t in times:
         p, v, a = arch.passive(float(t))
         refs.append((p, v, a))
         exact.append(_planned_slot_torque(model, p, v, a, 1e-6, projection))
-    exact = np.array(exact)
-    acc = np.array([np.abs(arch.reference(float(t)).q_ddot).max() for t in times])
-    friction = max(float(np.abs(fb.friction_torque(arch.reference(float(t)).q_dot)).max())
-                   for t in times)
+        reference = arch.reference(float(t))
+        f = fb.friction_torque(reference.q_dot)
+        q_ddot.append(reference.q_ddot)
+        friction.append(f)
+        rest.append(exact[-1] - z * reference.q_ddot - f)
+    exact, q_ddot, friction, rest = (np.array(v) for v in (exact, q_ddot, friction, rest))
     wn = spec.natural_frequency
-    e_b = (unc.inertia * float(z.max()) * float(acc.max()) + unc.friction * friction) \
-        / (float(z.min()) * wn * wn) + 0.5 * spec.count
-    margin = spec.torque_limit - float(np.percentile(np.abs(exact).max(axis=1), 99))
-    noise = spec.gains.kd * (spec.count / period if spec.count else 0.0) \
-        + spec.gains.kp * 0.5 * spec.count
-    state = arch.state(t_s)
-    A, B = fb.kinematic_matrices(state.x, state.q)
-    theta = state.theta
-    across = np.array([-math.sin(theta), math.cos(theta)])
-    to_torque = float(np.linalg.norm(B @ np.linalg.solve(A.T, across)))
-    to_slot = float(np.linalg.norm(across @ np.linalg.solve(A, B)))
-    inertia = float(model.slot_inertia)
+    e_b = (unc.inertia * float(z.max()) * float(np.abs(q_ddot).max())
+           + unc.friction * float(np.abs(friction).max())) / (float(z.min()) * wn * wn) \
+        + 0.5 * spec.count
+    bounds = unc.correction_bounds()
+    uncertain = (bounds[0] * z * np.abs(q_ddot) + bounds[3] * np.abs(friction)
+                 + bounds[2] * np.abs(rest)) / z
+    lags = np.arange(len(times)) * period
+    h = impulse_response(lags, spec.gains) * period
+    h_dot = np.abs(impulse_response_rate(lags, spec.gains)) * period
+    n = len(times)
+    error = np.stack([np.convolve(uncertain[:, j], h)[:n] for j in (0, 1)], axis=1)
+    error_rate = np.stack([np.convolve(uncertain[:, j], h_dot)[:n] for j in (0, 1)], axis=1)
+    rho = np.array([abs(float(p[1])) for p, _, _ in refs])
+    middle = int(np.argmin(np.abs(times - t_s)))
+    slot_count = (2 * math.pi / sensors.slot_counts_per_revolution
+                  if sensors.slot_counts_per_revolution else 0.0)
     rho_rate = abs(float(arch.passive(t_s)[1][1]))
-    eps_torque = 0.5 * math.sqrt(to_torque * inertia * to_slot * noise / margin) \
-        if margin > 0.0 else math.inf
-    eps_min = max(eps_torque, rho_rate * period)
     window = (times > t_s - 0.25) & (times < t_s + 0.25)
     grid = times[window]
     plan = [refs[i] for i in np.nonzero(window)[0]]
 
+    weights = [slot_joint_mobility(model, arch.reference(float(t)))
+               for t in grid]
+    inside_of = rho[window]
+
     def small_enough(eps):
         law = np.array([_planned_slot_torque(model, p, v, a, eps, projection)
                         for p, v, a in plan])
-        return window_error(grid, (law - exact[window]) / z, spec.gains) <= e_b
+        acceleration = np.array([w @ d for w, d in zip(weights, law - exact[window],
+                                                        strict=True)])
+        return open_loop_window_error(grid, acceleration, inside_of < 2.0 * eps) <= e_b
 
     eps_plan = _bisect_log(small_enough, 1e-5, 0.049, iterations=16)
     settle = settling_time(spec.gains)
     eps_max = min(eps_plan, rho_rate * settle / 4.0)
+
+    def fits(eps):
+        peak = lpjts_band_peak_torque(
+            robot=robot, model=model, arch=arch, instants=band_times(times, rho, middle, eps),
+            times=times, eps=eps, projection=projection, spec=spec, slot_count=slot_count,
+            theta_source=sensors.theta_source, error=error, error_rate=error_rate)
+        return peak <= spec.torque_limit
+
+    floor = max(1e-5, rho_rate * period)
+    eps_torque, eps_torque_max = admissible_range(fits, floor, eps_max)
+    eps_min = max(eps_torque, rho_rate * period)
+    eps_max = min(eps_max, eps_torque_max)
     chosen = interval(eps_min, eps_max)
     return {"epsilon_p": chosen, "epsilon_s": dict(chosen), "unit": "m",
             "projection": projection, "error_budget_rad": e_b,
-            "sensor_inconsistency_rad_s2": noise, "torque_limit_Nm": spec.torque_limit,
-            "torque_margin_Nm": margin, "settling_time_s": settle,
+            "torque_limit_Nm": spec.torque_limit, "settling_time_s": settle,
             "crossing": {"time": float(t_s), "rho_rate_m_s": rho_rate,
                          "epsilon_min": float(eps_min), "epsilon_min_torque": eps_torque,
+                         "epsilon_max_torque": eps_torque_max,
                          "epsilon_min_sampling": rho_rate * period,
                          "epsilon_max_plan_error": eps_plan,
-                         "epsilon_max_settling": rho_rate * settle / 4.0}}
+                         "epsilon_max_settling": rho_rate * settle / 4.0,
+                         "uncertainty_error_at_crossing_rad": float(error[middle].max())}}
+
+
+def slot_joint_mobility(model, reference) -> np.ndarray:
+    """``M⁻¹`` [1/(kg·m²)] of the slotted five-bar's active joints at a plan sample: with
+    ``ẋ = J q̇`` (``J = −A⁻¹B``) the platform, slider and slot add the Cartesian inertia
+    ``M_x = m' I + (I_θ/ρ²) u⊥u⊥ᵀ`` (``m' = m + m_s``), so ``M = Z + Jᵀ M_x J`` and, in the
+    form finite at ``ρ = 0``, ``M⁻¹ = Z⁻¹ − Z⁻¹Jᵀ (M_x⁻¹ + J Z⁻¹ Jᵀ)⁻¹ J Z⁻¹`` with
+    ``M_x⁻¹ = (uuᵀ)/m' + u⊥u⊥ᵀ/(m' + I_θ/ρ²)`` (the slot's inertia takes the motion across
+    the slot near the pivot: a torque there no longer moves the joints)."""
+    fb = model.five_bar
+    A, B = fb.kinematic_matrices(reference.x, reference.q)
+    J = -np.linalg.solve(A, B)
+    theta, rho = float(reference.passive[0]), float(reference.passive[1])
+    along = np.array([math.cos(theta), math.sin(theta)])
+    across = np.array([-along[1], along[0]])
+    mass = float(fb.end_effector_mass) + float(model.slider_mass)
+    across_mass = mass + float(model.slot_inertia) / max(rho * rho, 1e-300)
+    mx_inv = np.outer(along, along) / mass + np.outer(across, across) / across_mass
+    z_inv = np.diag(1.0 / np.asarray(fb.proximal_inertias, float))
+    return z_inv - z_inv @ J.T @ np.linalg.solve(mx_inv + J @ z_inv @ J.T, J @ z_inv)
+
+
+#: Signs of the worst-case errors of the LPJTS (T1): slider position and rate, active
+#: angles and rates, slot angle and rate.
+_SLOT_SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=8)))
+
+
+def lpjts_band_peak_torque(*, robot, model, arch, instants, times, eps, projection,
+                           spec: LoopSpecification, slot_count: float, theta_source: str,
+                           error, error_rate) -> float:
+    """(T1) of the LPJTS law: the largest ``|τ_j|`` [N·m] the robust law with
+    ``ε_p = ε_s = eps`` demands at the plan's ``instants`` when the state it sees is
+
+    - the robot's: the plan one delay earlier (rates ``T/2`` older for quantized
+      encoders), the slider off by ``±|u·A⁻¹B| e_U`` and ``±|u·A⁻¹B| ė_U`` (the
+      uncertainty's joint error (U) along the slot; across it, near the pivot, the slot's
+      inertia ``I_θ/ρ²`` leaves the robot no error the encoders would not see), made
+      consistent by :meth:`SlottedFiveBar.state`;
+    - read through the encoders: active joints off by ``±Δ/2``, ``±Δ/T``, slot angle by
+      ``±Δ_s/2``, ``±Δ_s/T`` (``slot_count`` Δ_s), the platform from the five-bar's
+      forward geometry (branch nearest the plan) and ``ẋ = −A⁻¹B q̇``, ``(θ, ρ)`` from the
+      slot encoder (``theta_source = "reference"``: from ``x``, blended with the plan's
+      near the pivot), as :class:`blocks.slot_state_estimator.SlotStateEstimator` does.
+    """
+    fb = robot.five_bar
+    kp, kd = spec.gains.kp, spec.gains.kd
+    period = spec.period if spec.period > 0.0 else 1e-3
+    lag, rate_lag = spec.measurement_lags()
+    angle_noise, rate_noise = 0.5 * spec.count, spec.count / period
+    worst = 0.0
+    for t in instants:
+        now = arch.reference(t)
+        p, _, _ = arch.passive(t - lag)
+        _, v, _ = arch.passive(t - rate_lag)
+        A, B = fb.kinematic_matrices(now.x, now.q)
+        theta = float(now.passive[0])
+        along = abs(float(np.array([math.cos(theta), math.sin(theta)])
+                          @ np.linalg.solve(A, B) @ np.ones(2)))
+        slide = along * max(np.interp(t, times, error[:, j]) for j in (0, 1))
+        slide_rate = along * max(np.interp(t, times, error_rate[:, j]) for j in (0, 1))
+        for signs in _SLOT_SIGNS:
+            true = robot.state((p[0], p[1] + signs[0] * slide),
+                               (v[0], v[1] + signs[1] * slide_rate))
+            q = np.asarray(true.q) + signs[2:4] * angle_noise
+            q_dot = np.asarray(true.q_dot) + signs[4:6] * rate_noise
+            x = select_branch(fb, q, true.x).position
+            x_dot = fb.end_effector_velocity(x, q, q_dot)
+            if theta_source == "reference":
+                th, rho, th_dot, rho_dot, _ = robot.passive_state_from_reference(
+                    x, x_dot, now.passive[0], now.passive_velocity[0], eps)
+            else:
+                th, rho, th_dot, rho_dot = robot.passive_state_from_slot_encoder(
+                    x, x_dot, true.theta + signs[6] * 0.5 * slot_count,
+                    true.theta_dot + signs[7] * slot_count / period)
+            state = SlottedState(th, rho, th_dot, rho_dot, x, x_dot, q, q_dot)
+            u = now.q_ddot + kp * (now.q - q) + kd * (now.q_dot - q_dot)
+            tau = lpjts_torque(model, kind="robust", state=state, u=u,
+                               q_dot_desired=now.q_dot, epsilon_p=eps, epsilon_s=eps,
+                               projection=projection).torque
+            worst = max(worst, float(np.abs(tau).max()))
+    return worst
 
 
 def _planned_slot_torque(model, p, v, a, eps, projection):

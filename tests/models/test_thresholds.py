@@ -1,7 +1,10 @@
-"""models/control/thresholds.py against closed forms: the outer loop's impulse response
-and settling time, the window error of a constant acceleration, (T1)'s closed form,
-(T3)'s window length, the interval's recommendation; the tool on the paper's plan brackets
-the paper's ε = 0.1; the scenario keys robust_tracking adds."""
+"""models/control/thresholds.py against closed forms: the outer loop's impulse response, its
+rate and settling time, the step response (U) builds on, the adaptation residual (R) of a
+constant regressor, the window error of a constant acceleration, the mobilities, (T1)'s
+first-order closed form and its exact evaluation on a consistent plan, (T3)'s window
+length, the interval's recommendation; the tool on the paper's plan brackets the paper's
+ε = 0.1 and its lower end is where perturbed runs start to exceed the torque limit; the
+scenario keys robust_tracking adds."""
 
 import json
 import math
@@ -15,14 +18,24 @@ from models.config.scenario import load_scenario
 from models.config.sections import ScenarioError
 from models.control.computed_torque import JointGains
 from models.control.thresholds import (
+    LoopSpecification,
+    adaptation_residual,
+    admissible_range,
+    band_peak_torque,
+    error_response,
     impulse_response,
+    impulse_response_rate,
     interval,
+    joint_mobility,
+    open_loop_window_profile,
     select_thresholds,
     settling_time,
+    slot_joint_mobility,
     torque_lower_bound,
     window_error,
 )
-from models.control.tracking import TrackingControlLaw
+from models.control.tracking import ModelUncertainty, TrackingControlLaw
+from models.mechanisms.five_bar import FiveBar
 
 
 @pytest.mark.parametrize("omega, zeta", [(30.0, 1.0), (20.0, 0.7), (40.0, 1.5)])
@@ -38,6 +51,143 @@ def test_impulse_response_closed_forms(omega, zeta):
     first = (h[2:] - h[:-2]) / (2 * dt)
     residual = second + gains.kd * first + gains.kp * h[1:-1]
     assert np.abs(residual).max() < 1e-4 * np.abs(second).max()
+
+
+@pytest.mark.parametrize("omega, zeta", [(30.0, 1.0), (20.0, 0.7), (40.0, 1.5)])
+def test_impulse_response_rate_is_its_derivative(omega, zeta):
+    gains = JointGains.from_natural_frequency(omega, zeta)
+    t = np.linspace(0.0, 10.0 / omega, 200001)
+    rate = impulse_response_rate(t, gains)
+    assert rate[0] == pytest.approx(1.0)
+    np.testing.assert_allclose(rate[1:-1], np.gradient(impulse_response(t, gains), t)[1:-1],
+                               atol=1e-5)
+
+
+def test_error_response_of_a_step_is_the_closed_form():
+    """(U) from rest under a constant acceleration a, critically damped:
+    e = a/Kp (1 − (1 + ωt) e^{−ωt}), ė = a t e^{−ωt}."""
+    gains = JointGains.from_natural_frequency(30.0, 1.0)
+    t = np.arange(0.0, 0.5, 1e-4)
+    a = np.column_stack([np.full_like(t, 2.0), np.full_like(t, -0.5)])
+    e, e_dot = error_response(t, a, gains)
+    w = 30.0
+    for j, value in enumerate((2.0, -0.5)):
+        np.testing.assert_allclose(e[:, j], value / w**2 * (1 - (1 + w * t) * np.exp(-w * t)),
+                                   atol=2e-3 * abs(value) / w**2)
+        np.testing.assert_allclose(e_dot[:, j], value * t * np.exp(-w * t),
+                                   atol=2e-3 * abs(value) / w)
+
+
+def test_adaptation_residual_of_a_constant_regressor():
+    """(R) with a constant Y and M⁻¹: Φ(n dt) = (I − dt γ λ/Kp G)ⁿ, G = Yᵀ M⁻¹ Y, close to
+    exp(−γ λ/Kp G t); held where it does not learn; identity without adaptation."""
+    rng = np.random.default_rng(3)
+    Y = rng.normal(size=(2, 5)) * 0.3
+    W = np.array([[40.0, 5.0], [5.0, 30.0]])
+    n, dt, gamma, lam, kp = 400, 1e-3, 20.0, 30.0, 900.0
+    learning = np.ones(n, bool)
+    learning[200:] = False
+    phi = adaptation_residual(np.repeat(Y[None], n, 0), np.repeat(W[None], n, 0), learning,
+                              gain=gamma, filter_rate=lam, kp=kp, dt=dt)
+    G = Y.T @ W @ Y
+    step = np.eye(5) - dt * gamma * lam / kp * G
+    np.testing.assert_allclose(phi[150], np.linalg.matrix_power(step, 150), atol=1e-12)
+    np.testing.assert_array_equal(phi[-1], phi[200])
+    values, vectors = np.linalg.eigh(G)
+    exact = vectors @ np.diag(np.exp(-gamma * lam / kp * values * 0.2)) @ vectors.T
+    np.testing.assert_allclose(phi[200], exact, atol=5e-3)
+    none = adaptation_residual(np.repeat(Y[None], n, 0), np.repeat(W[None], n, 0), learning,
+                               gain=0.0, filter_rate=lam, kp=kp, dt=dt)
+    np.testing.assert_array_equal(none, np.repeat(np.eye(5)[None], n, 0))
+
+
+def test_open_loop_window_profile_of_a_constant_acceleration():
+    """Inside the window e = a (t − t_in)²/2, ė = a (t − t_in); 0 outside."""
+    t = np.arange(0.0, 1.0, 1e-4)
+    inside = (t >= 0.3) & (t < 0.5)
+    e, e_dot = open_loop_window_profile(t, np.full((len(t), 2), 3.0), inside)
+    s = np.where(inside, t - 0.3, 0.0)
+    np.testing.assert_allclose(e[:, 0], 1.5 * s**2, atol=1e-4)
+    np.testing.assert_allclose(e_dot[:, 1], 3.0 * s, atol=1e-3)
+    assert not e[~inside].any()
+
+
+def test_joint_mobility_is_the_inverse_inertia_and_finite_on_the_locus():
+    robot = FiveBar.paper_prototype()
+    z, m = np.array(robot.proximal_inertias), robot.end_effector_mass
+    x = np.array([0.0, 0.15])
+    q = robot.inverse_geometry(x)
+    A, B = robot.kinematic_matrices(x, q)
+    J = np.linalg.solve(A, B)
+    M = np.diag(z) + m * J.T @ J
+    np.testing.assert_allclose(joint_mobility(A, B, z, m), np.linalg.inv(M), rtol=1e-9)
+    # On the locus (det A = 0): finite, and a torque along B u2 no longer moves the joints.
+    A_singular = np.array([[1.0, 2.0], [0.5, 1.0]]) * 0.1
+    u2 = np.linalg.svd(A_singular)[0][:, 1]
+    W = joint_mobility(A_singular, B, z, m)
+    assert np.isfinite(W).all()
+    assert np.linalg.norm(W @ B @ u2) < 1e-12 * np.linalg.norm(W) * np.linalg.norm(B)
+
+
+def test_slot_joint_mobility_is_the_inverse_inertia_and_loses_the_cross_slot_motion():
+    from models.config.slotted_scenario import SlottedScenario
+
+    setup = SlottedScenario().validate()
+    model, arch = setup.controller_model, setup.trajectory
+    fb = model.five_bar
+    ref = arch.reference(0.1)
+    A, B = fb.kinematic_matrices(ref.x, ref.q)
+    J = -np.linalg.solve(A, B)
+    theta, rho = ref.passive
+    along = np.array([np.cos(theta), np.sin(theta)])
+    across = np.array([-along[1], along[0]])
+    mass = fb.end_effector_mass + model.slider_mass
+    Mx = mass * np.eye(2) + model.slot_inertia / rho**2 * np.outer(across, across)
+    M = np.diag(fb.proximal_inertias) + J.T @ Mx @ J
+    np.testing.assert_allclose(slot_joint_mobility(model, ref), np.linalg.inv(M), rtol=1e-9)
+    at_pivot = arch.reference(arch.crossing_time)
+    W = slot_joint_mobility(model, at_pivot)
+    A, B = fb.kinematic_matrices(at_pivot.x, at_pivot.q)
+    J = -np.linalg.solve(A, B)
+    theta = at_pivot.passive[0]
+    across = np.array([-np.sin(theta), np.cos(theta)])
+    assert np.isfinite(W).all()
+    assert abs(across @ J @ W @ J.T @ across) < 1e-9 * np.linalg.norm(J @ W @ J.T)
+
+
+def test_admissible_range_finds_the_ends():
+    a, b = admissible_range(lambda e: 0.03 <= e <= 0.2, 0.01, 0.4)
+    assert a == pytest.approx(0.03, rel=2e-3) and b == pytest.approx(0.2, rel=2e-3)
+    assert admissible_range(lambda e: False, 0.01, 0.4) == (0.4, 0.4)
+    assert admissible_range(lambda e: True, 0.01, 0.4) == pytest.approx((0.01, 0.4))
+
+
+def test_band_torque_on_the_plan_is_the_exact_inverse_dynamics():
+    """(T1) with nothing off the plan (ideal encoders, no delay, no uncertainty): at
+    1/κ = 2ε (σ = σ_s = 1) the law is the classical model, exact on a consistent plan."""
+    scenario = load_scenario()
+    scenario.controller.kind = "robust_tracking"
+    setup = scenario.validate()
+    robot, model, trajectory = setup.robot, setup.controller_model, setup.trajectory
+    spec = LoopSpecification(gains=setup.law.gains, period=1e-3, counts_per_revolution=0,
+                             delay_samples=0, predicts_delay=True, torque_limit=3.0,
+                             uncertainty=ModelUncertainty(inertia=0.0, mass=0.0,
+                                                          friction=0.0))
+    t = 0.30
+    x, x_dot, _, q, q_dot, q_ddot = trajectory.references(t)
+    A, _ = robot.kinematic_matrices(x, q)
+    singular = np.linalg.svd(A, compute_uv=False)
+    eps = 0.5 * singular[1] / singular[0]
+    zero = np.zeros((2, 2))
+    peak = band_peak_torque(robot=robot, model=model, kind="robust_tracking",
+                            trajectory=trajectory, instants=[t], times=np.array([0.0, 1.0]),
+                            eps=eps, spec=spec, error=zero, error_rate=zero,
+                            smoothing=setup.controller.friction_smoothing_velocity)
+    classical = load_scenario()
+    classical.controller.kind = "classical"
+    exact = classical.validate().law.torque(x=x, x_dot=x_dot, q=q, q_dot=q_dot, q_d=q,
+                                            q_dot_d=q_dot, q_ddot_d=q_ddot).torque
+    assert peak == pytest.approx(float(np.abs(exact).max()), rel=1e-9)
 
 
 def test_critically_damped_peak_and_settling_time():
@@ -79,7 +229,7 @@ def test_interval_recommends_the_geometric_mean():
 @pytest.mark.parametrize("kind", ["robust", "robust_tracking"])
 def test_tool_on_the_paper_plan(kind):
     """With the campaign's sensors the interval brackets the paper's ε = 0.1, the window
-    bound (T3) is ṙ T_s / 4 exactly, and the lower end meets the torque margin."""
+    bound (T3) is ṙ T_s / 4 exactly, and at the lower end the band's torque is the limit."""
     scenario = load_scenario()
     scenario.controller.kind = kind
     scenario.sensors.encoder_counts_per_revolution = 131072
@@ -91,7 +241,10 @@ def test_tool_on_the_paper_plan(kind):
     for crossing in result["crossings"]:
         assert crossing["epsilon_max_settling"] == pytest.approx(
             crossing["inverse_condition_rate"] * result["settling_time_s"] / 4.0)
-        assert crossing["peak_torque_at_min_Nm"] <= result["torque_margin_Nm"] * (1 + 1e-6)
+        assert crossing["peak_torque_at_min_Nm"] <= result["torque_limit_Nm"] * (1 + 1e-6)
+        if crossing["epsilon_min_torque"] > crossing["epsilon_min_sampling"]:
+            assert crossing["peak_torque_at_min_Nm"] == pytest.approx(
+                result["torque_limit_Nm"], rel=0.02)
     assert eps["recommended"] == pytest.approx(math.sqrt(eps["min"] * eps["max"]))
 
 
@@ -130,3 +283,32 @@ def test_robust_tracking_scenario_keys():
     scenario.controller.uncertainty.inertia = 0.99
     with pytest.raises(ScenarioError, match="uncertainty.inertia"):
         scenario.validate()
+
+
+@pytest.mark.slow
+def test_paper_plan_interval_against_perturbed_runs():
+    """The interval for robust_tracking on the paper's plan, against the first perturbed
+    draw of paper_robustness (one sample of delay, 2^17 counts, the campaign's worst
+    sensors, as the tool is given): at both ends the run crosses as planned within the
+    torque limit; at 0.6 ε_min (the swept transition lies between 0.04 and 0.045, see
+    epsilon_sweep.yaml) the band's torque exceeds it."""
+    from diagrams.simulation import simulate
+    from diagrams.tracking_study import perturbed_scenarios
+
+    scenario = load_scenario()
+    scenario.controller.kind = "robust_tracking"
+    scenario.sensors.encoder_counts_per_revolution = 131072
+    scenario.sensors.delay_samples = 1
+    result = select_thresholds(scenario.validate())
+    eps, limit = result["epsilon"], result["torque_limit_Nm"]
+    campaign = "models/scenarios/campaigns/paper_robustness.yaml"
+
+    def run(value):
+        (draw,) = perturbed_scenarios(campaign, kind="robust_tracking", epsilon=value, runs=1)
+        assert draw.sensors.delay_samples == 1
+        return simulate(draw).metrics
+
+    for value in (eps["min"], eps["max"]):
+        metrics = run(value)
+        assert metrics["success"] and metrics["peak_torque_Nm"] <= limit, (value, metrics)
+    assert run(0.6 * eps["min"])["peak_torque_Nm"] > limit
