@@ -102,23 +102,30 @@ both ends in ratio. An empty interval (``ε_min ≥ ε_max``) is reported as suc
 recommendation at ``ε_min`` (the torque bound is the hard one).
 
 **Validity, measured** (20 perturbed draws of ``epsilon_sweep`` /
-``second_crossing_epsilon_sweep``, success = crossing as planned with peak torque ≤ 3 N·m):
-for ``robust_tracking`` the predicted ``ε_min`` lies in the swept success range on both
-trajectories (paper 0.052 against the swept transition between 0.04 and 0.045; second
+``second_crossing_epsilon_sweep``, the tool given the draws' worst sensors, 2^17 counts
+and one sample of delay; success = crossing as planned with peak torque ≤ 3 N·m): for
+``robust_tracking`` the predicted ``ε_min`` lies in the swept success range on both
+trajectories (paper 0.051 against a swept transition between 0.04 and 0.05; second
 trajectory 0.044 against 0.03-0.04); for the paper's law it is 10-20 % low (0.064 and
-0.058 against a transition between 0.065 and 0.075 on both): the error that builds
-inside its window under model error (up to 16 mrad, 0.3 rad/s at the exit on the worst
-draws) is larger than (U) + (W) account for, where the kernel feedback is dropped but the
-model error keeps acting.
+0.058 against a transition between 0.065 and 0.075 on both): the error that builds inside
+its window under model error (up to 16 mrad and 0.3 rad/s at the exit on the worst draws)
+is larger than (U) + (W) account for.
 
 **LPJTS** (:func:`lpjts_thresholds`): the same bounds on ``|ρ|`` [m], ``Jd``'s singular
 value ``|ρ|`` in place of ``e2`` (the classical ``θ̈ = u⊥·e/ρ`` and the projection's
 ``σ_s w_p,θ/ρ`` divide the slot's inertial torque ``I_θ θ̈`` twice by ``ρ``); (T1) by
 :func:`lpjts_band_peak_torque` (the seen state: the plan one delay earlier, the slider
 off by the uncertainty's error along the slot, the encoders' counts, ``(θ, ρ)`` from the
-slot encoder); (T2), (T3) as above on the slotted plan. The previous (T1) had only the
-encoders' count in ``δu`` and no delay, so with ideal encoders it fell to the sampling
-floor (0.19 mm), where the law demands 660 N·m.
+slot encoder); (T2), (T3) as above, (T2) with the slotted robot's joint mobility
+(:func:`slot_joint_mobility`: near the pivot the slot's inertia ``I_θ/ρ²`` takes the
+motion across the slot). What was wrong: (T1) had only the encoders' count in ``δu`` and
+no delay, so with ideal encoders it fell to the sampling floor (0.19 mm), where the law
+demands 660 N·m; and (T2) divided the dropped torque by ``Z`` alone, which overstates the
+window's error near the pivot (2.4 mm where the error starts to grow at about 5 mm).
+Measured on ``lpjts_epsilon_sweep`` (20 draws of ``lpjts_robustness``): within 3 N·m from
+5 mm (2.5 mm: 5 of 20, peak 7.7 N·m; (T1) predicts 8.2 N·m there for the worst sensors,
+2^12-count slot encoder and one sample of delay, and ``ε_min`` = 5.1 mm); the median error
+is 3.5 mrad at 5 mm and 11.8 at 7.5 mm, (T2) ends the interval at 7.1 mm.
 """
 
 from __future__ import annotations
@@ -679,9 +686,10 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
     active encoders' count plus the uncertainty's error (U) and by the slot encoder's
     count), against the torque limit. (U) here is the conservative ``h * |a|`` with
     ``a = Δτ_U / Z`` (the slot adds inertia; ``Δτ_U`` the declared uncertainty on the
-    proximal inertias, the friction and the rest of the plan's torque). (T2): the plan's
-    dropped torque through the outer loop with ``Z`` against ``e_b``. (T3): the window
-    ``|ρ| < 2ε`` lasts ``4ε/|ρ̇(t_s)|`` ≤ the settling time.
+    proximal inertias, the friction and the rest of the plan's torque). (T2): the error
+    the plan's dropped torque builds open loop in the window ``|ρ| < 2ε`` through the
+    slotted robot's mobility (:func:`slot_joint_mobility`) against ``e_b``. (T3): the
+    window lasts ``4ε/|ρ̇(t_s)|`` ≤ the settling time.
     """
     from_setup = setup.scenario.controller
     robot, model, arch = setup.robot, setup.controller_model, setup.trajectory
