@@ -26,8 +26,10 @@ plan ``δ = O(e2)``; what makes it finite is the state the law *sees* being off 
   ``ker A``) and ``ẋ = −A⁻¹B q̇`` has its kernel component ``u2ᵀB δq̇ / e2``, which enters
   ``b`` (quadratic in the velocities) and so ``δ``.
 
-The closed form above is the first order of this for the paper's point-mass model
-(:func:`torque_lower_bound`); the tool evaluates the law itself
+At first order, with the point-mass model and ``δ = ‖u2ᵀB‖ δu`` fixed, (T1) would be
+``ε_min = (b/(2 e1)) sqrt(m δu/(τ_lim − τ_plan))`` (the former closed form); but ``δ``
+depends on ``ε`` through ``e2`` (the estimator) and on where the band is (the error
+there), so the tool evaluates the law itself
 (:func:`band_peak_torque`): at the instants where the plan's ``r`` passes
 ``f · 2ε`` (:data:`BAND_POINTS`, ``f`` from 0.6 to 2: the seen state may be ahead of or
 behind the plan), for every sign of each joint's angle and rate error, the state the
@@ -238,29 +240,6 @@ def settling_time(gains: JointGains, fraction: float = 0.02) -> float:
     h = np.abs(impulse_response(t, gains))
     above = np.nonzero(h > fraction * h.max())[0]
     return float(t[above[-1]])
-
-
-def torque_lower_bound(*, platform_mass: float, b: float, e1: float, command_error: float,
-                       torque_margin: float) -> float:
-    """(T1): ``(b / (2 e1)) sqrt(m |δu| / margin)`` [1]."""
-    if torque_margin <= 0.0:
-        return math.inf
-    return b / (2.0 * e1) * math.sqrt(platform_mass * command_error / torque_margin)
-
-
-def window_error(times, acceleration_error, gains: JointGains) -> float:
-    """``max_t |∫ h(t − s) a(s) ds|`` [rad] on a uniform grid ``times`` (rows of
-    ``acceleration_error`` ``a = M⁻¹ Δτ`` [rad/s²] per joint), extended by ``5/ωn`` after
-    the grid so the response to the window's last error is seen."""
-    dt = float(times[1] - times[0])
-    tail = int(math.ceil(5.0 / math.sqrt(gains.kp) / dt))
-    n = len(times) + tail
-    h = impulse_response(np.arange(n) * dt, gains) * dt
-    worst = 0.0
-    for joint in range(acceleration_error.shape[1]):
-        f = np.concatenate([acceleration_error[:, joint], np.zeros(tail)])
-        worst = max(worst, float(np.abs(np.convolve(f, h)[:n]).max()))
-    return worst
 
 
 def open_loop_window_profile(times, acceleration_error, inside):

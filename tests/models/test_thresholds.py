@@ -1,7 +1,7 @@
 """models/control/thresholds.py against closed forms: the outer loop's impulse response, its
 rate and settling time, the step response (U) builds on, the adaptation residual (R) of a
-constant regressor, the window error of a constant acceleration, the mobilities, (T1)'s
-first-order closed form and its exact evaluation on a consistent plan, (T3)'s window
+constant regressor, the open-loop window error of a constant acceleration, the
+mobilities, (T1)'s exact evaluation on a consistent plan, (T3)'s window
 length, the interval's recommendation; the tool on the paper's plan brackets the paper's
 ε = 0.1 and its lower end is where perturbed runs start to exceed the torque limit; the
 scenario keys robust_tracking adds."""
@@ -31,8 +31,6 @@ from models.control.thresholds import (
     select_thresholds,
     settling_time,
     slot_joint_mobility,
-    torque_lower_bound,
-    window_error,
 )
 from models.control.tracking import ModelUncertainty, TrackingControlLaw
 from models.mechanisms.five_bar import FiveBar
@@ -196,28 +194,6 @@ def test_critically_damped_peak_and_settling_time():
     assert impulse_response(np.array([1 / 30.0]), gains)[0] == pytest.approx(1 / (math.e * 30))
     root = brentq(lambda s: s * math.exp(1.0 - s) - 0.02, 1.5, 20.0)
     assert settling_time(gains) == pytest.approx(root / 30.0, rel=1e-3)
-
-
-@pytest.mark.parametrize("acceleration", [0.5, -2.0])
-def test_window_error_of_a_constant_acceleration_is_its_static_error(acceleration):
-    gains = JointGains.from_natural_frequency(30.0, 1.0)
-    times = np.arange(0.0, 2.0, 1e-3)
-    error = window_error(times, np.full((len(times), 2), acceleration), gains)
-    assert error == pytest.approx(abs(acceleration) / gains.kp, rel=2e-3)
-
-
-@pytest.mark.parametrize("m, b, e1, du, margin", [(0.537, 0.0081, 0.127, 3.0, 0.5),
-                                                  (1.0, 0.01, 0.1, 10.0, 2.0)])
-def test_torque_lower_bound_is_the_peak_of_the_band(m, b, e1, du, margin):
-    """(T1): at ε_min the band's peak torque m b² |δu| σσ_s/e2² (largest at r = 2ε) is the
-    margin."""
-    eps = torque_lower_bound(platform_mass=m, b=b, e1=e1, command_error=du,
-                             torque_margin=margin)
-    r = np.linspace(eps, 2 * eps, 10001)
-    peak = (m * b * b * du * ((r / eps - 1.0) ** 2) / (r * e1) ** 2).max()
-    assert peak == pytest.approx(margin, rel=1e-6)
-    assert torque_lower_bound(platform_mass=m, b=b, e1=e1, command_error=du,
-                              torque_margin=0.0) == math.inf
 
 
 def test_interval_recommends_the_geometric_mean():
