@@ -108,8 +108,8 @@ recommendation at ``ε_min`` (the torque bound is the hard one).
 and one sample of delay; success = crossing as planned with peak torque ≤ 3 N·m): for
 ``robust_tracking`` the predicted ``ε_min`` lies in the swept success range on both
 trajectories (paper 0.051 against a swept transition between 0.04 and 0.05; second
-trajectory 0.044 against 0.03-0.04); for the paper's law it is 10-20 % low (0.064 and
-0.058 against a transition between 0.065 and 0.075 on both): the error that builds inside
+trajectory 0.044 against 0.03-0.04); for the paper's law it is low (0.064 and 0.058
+against a transition between 0.065 and 0.075 on both trajectories): the error that builds inside
 its window under model error (up to 16 mrad and 0.3 rad/s at the exit on the worst draws)
 is larger than (U) + (W) account for.
 
