@@ -31,41 +31,64 @@ class CrossingSupervisor(LeafSystem):
 
     ``reaction = "none"``: every output is its input. (The five-bar builder does not
     even insert the block then, so the loop is exactly the one without a supervisor.)
-    ``reaction = "hold"``: at the first sample where ``crossing_validated`` is −1 (the
-    validator found the robot in the other assembly mode than planned), the supervisor
-    latches the hold point ``x_h = FG_m(q)`` of the measured joints in the *validated*
-    mode ``m`` and from then on outputs the joint references of holding it,
-    ``q_d = IGM(x_h)`` (the inverse geometry, in the working mode; the assembly mode only
-    decides where ``x_h`` is), ``q̇_d = q̈_d = 0``, and replaces the estimator's end-effector
-    state by the validated branch's, ``x = FG_m(q)``, ``ẋ`` from ``q̇`` (kernel component
-    blended towards 0 by ``σ(1/κ, ε)``), so the controller's assembly-mode-dependent model
-    is the actual mode's. The torque is that of a computed-torque hold at rest (bounded
-    by the gains times the tracking error at the switch) and saturated by the
-    controller's ``torque_limit`` when one is set.
+    ``reaction = "hold"``: at the first sample ``t_h`` where ``crossing_validated`` is −1
+    (the validator found the robot in the other assembly mode than planned), the
+    supervisor latches the measured joints ``q_h``, ``q̇_h`` and the validated mode ``m``
+    (``x_h = FG_m(q_h)``, reported) and brings the joints to rest with a bounded
+    deceleration instead of a step to standstill (a step while the robot still moves is
+    a jump of the tracking error, i.e. of the torque, and the robot overshoots the hold
+    point by about ``|v|/(ω e)``, or runs on through the locus). Per joint, with
+    ``u = (t − t_h)/T_s``:
+
+        q_d = q_h + q̇_h T_s φ(u),   q̇_d = q̇_h φ'(u),   q̈_d = q̇_h φ''(u)/T_s,
+        φ(u) = u − u³ + u⁴/2 (u ≤ 1),  φ(u) = ½ (u > 1),
+        T_s = 1.5 max_j |q̇_h,j| / a_s                                                   (1)
+
+    (``φ'(0) = 1``, ``φ''(0) = φ'(1) = φ''(1) = 0``, ``max |φ''| = 1.5``: the reference
+    starts with the measured velocity and no acceleration step, its deceleration never
+    exceeds ``a_s`` = ``stop_deceleration`` [rad/s²], and it rests at
+    ``q_s = q_h + ½ T_s q̇_h``), then holds ``q_s``, ``q̇_d = q̈_d = 0``. Joint space: the
+    joints fix the end-effector in the actual mode, and the stop needs no inverse geometry
+    near the locus. The estimator's end-effector state is replaced by the validated
+    branch's, ``x = FG_m(q)``, ``ẋ`` from ``q̇`` (kernel component blended towards 0 by
+    ``σ(1/κ, ε)``), so the controller's assembly-mode-dependent model is the actual mode's.
+    If the validator's mode turns to ``−m`` during the hold (the robot's momentum carried
+    it through the locus before it stopped), the stop restarts from the measured state
+    then, in the new mode (``mode`` and ``t_s`` of ``supervisor_state`` say so; ``x_h``
+    stays the point of the detection). The torque is that of a computed-torque stop and
+    hold, saturated by the controller's ``torque_limit`` when one is set.
 
     Ports: ``desired_state`` ``[q_d; q̇_d]`` [rad, rad/s] (4), ``desired_acceleration``
     [rad/s²] (2), ``estimated_end_effector_state`` ``[x; ẋ]`` [m, m/s] (4),
     ``measured_joint_state`` ``[q; q̇]`` (4), ``crossing_validated`` (1),
     ``validated_assembly_mode`` (1); outputs the same three references (direct
-    feedthrough) and ``supervisor_state`` ``[active, t_h, x_h, y_h, mode]`` (5):
-    ``active`` 1 once holding, ``t_h`` [s] when it started (NaN before). Discrete state:
-    ``supervisor_state``, updated every ``period``. Float only (a switch on values).
+    feedthrough) and ``supervisor_state``
+    ``[active, t_h, x_h, y_h, mode, t_s, q_s1, q_s2, q̇_s1, q̇_s2, T_s]`` (11): ``active`` 1
+    once holding, ``t_h`` [s] the detection (NaN before), ``t_s`` [s] the start of the
+    current stop, from ``q_s`` [rad] at ``q̇_s`` [rad/s], lasting ``T_s`` [s]. Discrete
+    state: ``supervisor_state``, updated every ``period``. Float only (a switch on values).
     """
 
+    #: Default ``a_s`` [rad/s²] of eq. (1).
+    DEFAULT_STOP_DECELERATION = 200.0
+
     def __init__(self, *, robot: FiveBar, reaction: str = "none", period: float = 0.001,
-                 epsilon: float = 0.1):
+                 epsilon: float = 0.1, stop_deceleration: float = DEFAULT_STOP_DECELERATION):
         LeafSystem.__init__(self)
         if reaction not in SUPERVISOR_REACTIONS:
             raise ValueError(f"reaction = {reaction!r} is not one of {SUPERVISOR_REACTIONS}")
         if not float(period) > 0.0:
             raise ValueError(f"the supervisor needs a sampling period > 0 s, got {period}")
+        if not float(stop_deceleration) > 0.0:
+            raise ValueError(f"stop_deceleration must be > 0 rad/s², got {stop_deceleration}")
         self.robot, self.reaction, self.epsilon = robot, reaction, float(epsilon)
+        self.stop_deceleration = float(stop_deceleration)
         for name, size in (("desired_state", 4), ("desired_acceleration", 2),
                            ("estimated_end_effector_state", 4), ("measured_joint_state", 4),
                            ("crossing_validated", 1), ("validated_assembly_mode", 1)):
             self.DeclareVectorInputPort(name, size)
         self._state = self.DeclareDiscreteState(
-            BasicVector(np.array([0.0, np.nan, np.nan, np.nan, 0.0])))
+            BasicVector(np.array([0.0] + [np.nan] * 3 + [0.0] + [np.nan] * 6)))
         if reaction == "hold":
             self.DeclarePeriodicDiscreteUpdateEvent(float(period), 0.0, self._update)
         for name, size, calc in (("desired_state", 4, self._desired_state),
@@ -80,28 +103,50 @@ class CrossingSupervisor(LeafSystem):
 
     def _update(self, context, discrete_state):
         state = context.get_discrete_state(self._state).value()
-        if state[0] > 0.5 or self.GetInputPort("crossing_validated").Eval(context)[0] > -0.5:
-            return
         mode = int(self.GetInputPort("validated_assembly_mode").Eval(context)[0])
         if mode not in (1, -1):
             return
-        q = self.GetInputPort("measured_joint_state").Eval(context)[:2]
-        x = self.robot.forward_geometry(q, mode)
-        discrete_state.get_mutable_vector(self._state).set_value(
-            np.array([1.0, context.get_time(), x[0], x[1], float(mode)]))
+        if state[0] > 0.5:
+            if mode == int(state[4]):
+                return
+            # The robot went through the locus before it stopped: stop again from here.
+            new = state.copy()
+        elif self.GetInputPort("crossing_validated").Eval(context)[0] > -0.5:
+            return
+        else:
+            new = np.full(11, np.nan)
+            new[0], new[1] = 1.0, context.get_time()
+        measured = self.GetInputPort("measured_joint_state").Eval(context)
+        q, q_dot = measured[:2], measured[2:]
+        if np.isnan(new[2]):
+            new[2:4] = self.robot.forward_geometry(q, mode)
+        new[4], new[5], new[6:8], new[8:10] = float(mode), context.get_time(), q, q_dot
+        new[10] = 1.5 * float(np.max(np.abs(q_dot))) / self.stop_deceleration
+        discrete_state.get_mutable_vector(self._state).set_value(new)
+
+    def stop_reference(self, state, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q_d, q̇_d, q̈_d)`` of eq. (1) at ``t`` for a ``supervisor_state``."""
+        q0, v0, duration = state[6:8], state[8:10], state[10]
+        if not duration > 0.0:
+            return q0.copy(), np.zeros(2), np.zeros(2)
+        u = min(max((t - state[5]) / duration, 0.0), 1.0)
+        phi, phi_dot, phi_ddot = u - u**3 + 0.5 * u**4, 1.0 - 3.0 * u**2 + 2.0 * u**3, \
+            -6.0 * u + 6.0 * u**2
+        return q0 + v0 * duration * phi, v0 * phi_dot, v0 * phi_ddot / duration
 
     def _desired_state(self, context, output):
         hold = self._holding(context)
         if hold is None:
             output.SetFromVector(self.GetInputPort("desired_state").Eval(context))
             return
-        output.SetFromVector(np.concatenate([self.robot.inverse_geometry(hold[2:4]),
-                                             np.zeros(2)]))
+        q_d, q_dot_d, _ = self.stop_reference(hold, context.get_time())
+        output.SetFromVector(np.concatenate([q_d, q_dot_d]))
 
     def _desired_acceleration(self, context, output):
         hold = self._holding(context)
         output.SetFromVector(self.GetInputPort("desired_acceleration").Eval(context)
-                             if hold is None else np.zeros(2))
+                             if hold is None else self.stop_reference(hold,
+                                                                      context.get_time())[2])
 
     def _end_effector(self, context, output):
         hold = self._holding(context)

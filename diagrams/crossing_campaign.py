@@ -48,7 +48,11 @@ def run_one(run_id: str, scenario_yaml: str, parameters: dict) -> dict:
         after = log["t"] >= supervisor[-1, 1]
         drift = np.linalg.norm(log["end_effector_state"][after, :2] - supervisor[-1, 2:4],
                                axis=1)
-        hold = {"hold_time_s": float(supervisor[-1, 1]), "hold_drift_m": float(drift.max()),
+        hold = {"hold_time_s": float(supervisor[-1, 1]), "hold_drift_m": float(drift[-1]),
+                "hold_excursion_m": float(drift.max()),
+                "hold_final_speed_m_s": float(np.linalg.norm(
+                    log["end_effector_state"][-1, 2:4])),
+                "hold_restarts": int(round(float(supervisor[-1, 5] > supervisor[-1, 1]))),
                 "hold_peak_torque_Nm": float(np.abs(log["actuation"][after]).max())}
     row.update(
         success=metrics["success"], failure=metrics["failure"],
@@ -89,7 +93,10 @@ def summarize(rows: list[dict]) -> dict:
     """The campaign's statistics: runs, failures to cross (the plant's truth), decided
     records, wrong decisions (validated ≠ true mode), successes flagged as failures
     (a record not validated although the plant crossed as planned), undecided records,
-    the detection latency after the window (median, max), and the peak torque per ε."""
+    the detection latency after the window (median, max), the holds' drift (the
+    end-effector's distance from where it was at the detection: at the end of the run,
+    median and max, and how many exceed 5 mm; the largest excursion on the way) and the
+    peak torque per ε."""
     done = [row for row in rows if "error" not in row]
     records = [record for row in done for record in row["crossing_validation"]]
     decided = [r for r in records if r["validated_mode"] is not None]
@@ -122,7 +129,13 @@ def summarize(rows: list[dict]) -> dict:
         "latency_median_s": float(np.median(latencies)) if latencies.size else math.nan,
         "latency_max_s": float(latencies.max()) if latencies.size else math.nan,
         "holds": len(holds),
+        "hold_drift_median_m": (float(np.median([r["hold_drift_m"] for r in holds]))
+                                if holds else math.nan),
         "hold_drift_max_m": max((r["hold_drift_m"] for r in holds), default=math.nan),
+        "holds_drifting_over_5mm": sum(r["hold_drift_m"] > 5e-3 for r in holds),
+        "hold_excursion_max_m": max((r["hold_excursion_m"] for r in holds),
+                                    default=math.nan),
+        "holds_restarted": sum(r.get("hold_restarts", 0) for r in holds),
         "hold_peak_torque_max_Nm": max((r["hold_peak_torque_Nm"] for r in holds),
                                        default=math.nan),
         "peak_torque_by_epsilon": torque,

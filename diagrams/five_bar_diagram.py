@@ -207,7 +207,8 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
         return None
     supervisor = builder.AddNamedSystem("crossing_supervisor", CrossingSupervisor(
         robot=setup.robot, reaction=reaction, period=setup.period,
-        epsilon=setup.controller.epsilon))
+        epsilon=setup.controller.epsilon,
+        stop_deceleration=setup.scenario.supervisor.stop_deceleration))
     for name in ("crossing_validated", "validated_assembly_mode"):
         builder.Connect(validator.GetOutputPort(name), supervisor.GetInputPort(name))
     return supervisor

@@ -356,10 +356,13 @@ class SupervisorConfig:
     default: it costs about as much per tick as the rest of the loop). ``reaction`` none
     (keep tracking the plan: the loop without a supervisor, exactly) or hold (hold the
     end-effector where it was when the failure was detected, in the actual assembly mode;
-    :class:`blocks.crossing_supervisor.CrossingSupervisor`; needs ``validation``)."""
+    :class:`blocks.crossing_supervisor.CrossingSupervisor`; needs ``validation``).
+    ``stop_deceleration`` [rad/s²]: the hold first brings the joints to rest from their
+    measured velocity with at most this deceleration (eq. 1 of the block), then holds."""
 
     validation: bool = False
     reaction: str = "none"
+    stop_deceleration: float = 200.0
 
 
 @dataclass
@@ -440,6 +443,8 @@ class Scenario:
         check_nonnegative("estimator.ambiguity_distance", e.ambiguity_distance, "m")
         check_positive("estimator.max_anchor_age", e.max_anchor_age, "s")
         check_choice("supervisor.reaction", self.supervisor.reaction, SUPERVISOR_REACTIONS)
+        check_range("supervisor.stop_deceleration", self.supervisor.stop_deceleration, 1.0,
+                    1e4, "rad/s^2")
         if self.supervisor.reaction != "none" and not self.supervisor.validation:
             raise ScenarioError(f"supervisor.reaction = {self.supervisor.reaction!r} needs "
                                 "supervisor.validation = true (it acts on the validator)")

@@ -5,8 +5,10 @@ plant's mode only compared)."""
 import numpy as np
 import pytest
 
+from blocks.crossing_supervisor import CrossingSupervisor
 from diagrams.mechanisms import load_scenario_file
 from diagrams.simulation import simulate
+from models.mechanisms.five_bar import FiveBar
 
 BOUNCE = """
 name: bounce
@@ -22,7 +24,12 @@ def runs():
     return {"paper": simulate(load_scenario_file(overrides=["supervisor.validation=true"])),
             "paper_without_validator": simulate(load_scenario_file()),
             **{reaction: simulate(load_scenario_file(text=BOUNCE.replace("REACTION", reaction)))
-               for reaction in ("none", "hold")}}
+               for reaction in ("none", "hold")},
+            # The same bounce-back under the low-gain controller (ω = 12 rad/s): the robot
+            # still moves at 0.21 m/s when the failure is found.
+            "hold_low_gain": simulate(load_scenario_file(text=BOUNCE.replace(
+                "REACTION", "hold").replace("epsilon_s: 0.02,",
+                                            "epsilon_s: 0.02, natural_frequency: 12.0,")))}
 
 
 def test_successful_crossings_are_validated_and_metrics_unchanged(runs):
@@ -70,3 +77,91 @@ def test_without_a_reaction_the_loop_is_todays(runs):
     assert closed_loop.diagram.HasSubsystemNamed("crossing_validator")
     assert "no reaction" in runs["none"].metrics["failure"]
     assert runs["none"].metrics["final_position_error_m"] > 0.05
+
+
+def _drift(log):
+    state = log["supervisor_state"][-1]
+    after = log["t"] >= state[1]
+    return (np.linalg.norm(log["end_effector_state"][after, :2] - state[2:4], axis=1),
+            np.abs(log["actuation"][after]).max())
+
+
+@pytest.mark.slow
+def test_low_gain_hold_stops_smoothly_near_the_detection_point(runs):
+    """ω = 12 rad/s, the robot at 0.21 m/s at the detection: the stopping reference
+    (deceleration ≤ 200 rad/s²) ends within 3 mm of the detection point (the step to
+    standstill ended 4.0 mm away, overshooting 4.4 mm), at rest, torque bounded."""
+    log = runs["hold_low_gain"].log
+    metrics = runs["hold_low_gain"].metrics
+    assert "crossing 2 not validated" in metrics["failure"]
+    assert np.linalg.norm(log["end_effector_state"][
+        np.searchsorted(log["t"], log["supervisor_state"][-1, 1]), 2:]) > 0.15
+    drift, torque = _drift(log)
+    assert drift[-1] < 3e-3 and drift.max() < 3e-3
+    assert np.linalg.norm(log["end_effector_state"][-1, 2:]) < 1e-3
+    assert torque < 4.0
+
+
+ROBOT = FiveBar.paper_prototype()
+
+
+def _supervisor_context(supervisor, *, q, q_dot, validated, mode, t=0.0):
+    context = supervisor.CreateDefaultContext()
+    context.SetTime(t)
+    for name, value in (("desired_state", np.zeros(4)), ("desired_acceleration", np.zeros(2)),
+                        ("estimated_end_effector_state", np.zeros(4)),
+                        ("measured_joint_state", np.r_[q, q_dot]),
+                        ("crossing_validated", [validated]), ("validated_assembly_mode", [mode])):
+        supervisor.GetInputPort(name).FixValue(context, np.asarray(value, float))
+    return context
+
+
+def _step(supervisor, context):
+    update = supervisor.EvalUniquePeriodicDiscreteUpdate(context)
+    context.SetDiscreteState(update.get_vector().CopyToVector())
+
+
+def test_stop_reference_starts_at_the_measured_velocity_and_decelerates_boundedly():
+    supervisor = CrossingSupervisor(robot=ROBOT, reaction="hold", stop_deceleration=200.0)
+    q, q_dot = ROBOT.inverse_geometry([-0.03, 0.12]), np.array([1.5, -0.6])
+    context = _supervisor_context(supervisor, q=q, q_dot=q_dot, validated=-1, mode=1, t=0.4)
+    _step(supervisor, context)
+    state = supervisor.GetOutputPort("supervisor_state").Eval(context)
+    assert state[0] == 1.0 and state[1] == 0.4 and state[4] == 1.0
+    np.testing.assert_allclose(state[2:4], ROBOT.forward_geometry(q, 1))
+    duration = state[10]
+    assert duration == pytest.approx(1.5 * 1.5 / 200.0)
+    times = 0.4 + np.linspace(0.0, 1.2 * duration, 241)
+    refs = [supervisor.stop_reference(state, t) for t in times]
+    positions = np.array([r[0] for r in refs])
+    np.testing.assert_allclose(refs[0][1], q_dot)
+    np.testing.assert_allclose(refs[0][2], 0.0, atol=1e-12)
+    assert np.abs([r[2] for r in refs]).max() <= 200.0 * (1 + 1e-9)
+    np.testing.assert_allclose(positions[-1], q + 0.5 * duration * q_dot)
+    np.testing.assert_allclose(refs[-1][1], 0.0, atol=1e-12)
+    # Velocity consistent with the positions (finite differences).
+    np.testing.assert_allclose(np.gradient(positions, times, axis=0)[1:-1],
+                               np.array([r[1] for r in refs])[1:-1], atol=2e-2)
+
+
+def test_stop_restarts_in_the_new_mode_when_the_robot_runs_through_the_locus():
+    supervisor = CrossingSupervisor(robot=ROBOT, reaction="hold")
+    q = ROBOT.inverse_geometry([-0.03, 0.12])
+    context = _supervisor_context(supervisor, q=q, q_dot=[0.5, 0.0], validated=-1, mode=1)
+    _step(supervisor, context)
+    first = supervisor.GetOutputPort("supervisor_state").Eval(context).copy()
+    # Undecided near the locus: nothing changes.
+    supervisor.GetInputPort("validated_assembly_mode").FixValue(context, [0.0])
+    context.SetTime(0.05)
+    _step(supervisor, context)
+    np.testing.assert_array_equal(supervisor.GetOutputPort("supervisor_state").Eval(context),
+                                  first)
+    supervisor.GetInputPort("validated_assembly_mode").FixValue(context, [-1.0])
+    supervisor.GetInputPort("measured_joint_state").FixValue(context, np.r_[q + 0.01, 0.0, 0.0])
+    context.SetTime(0.1)
+    _step(supervisor, context)
+    second = supervisor.GetOutputPort("supervisor_state").Eval(context)
+    assert second[4] == -1.0 and second[5] == 0.1 and second[1] == first[1]
+    np.testing.assert_array_equal(second[2:4], first[2:4])     # the detection point stays
+    np.testing.assert_allclose(second[6:8], q + 0.01)
+    np.testing.assert_allclose(supervisor.stop_reference(second, 0.2)[0], q + 0.01)
