@@ -25,27 +25,45 @@ linear in the accelerations on the intervals ``[t_i, t_{i+1}]`` (constant per in
 The residual of branch ``h`` on one block of ``2N`` intervals is
 ``r_h = Δ²q − T² Σ w_i a_{h,i}`` (per joint), with variance ``R_h``: the quantization of
 three independent angles, ``(1 + 4 + 1) δ²/12 = δ²/2``, plus the model's uncertainty on
-``a_h`` other than friction scale (fully correlated over the block):
+``a_h`` other than the nuisance parameters below (fully correlated over the block):
 
-    R_h = δ²/2 + (T² Σ w_i σ_{a,h,i})²,   σ_{a,h} = |M_h⁻¹| σ_τ + ρ_M |a_h|               (3)
+    R_h = δ²/2 + (T² Σ w_i σ_{a,h,i})²,   σ_{a,h} = |M_h⁻¹| σ_τ + ρ_w |a_h|               (3)
 
 with ``σ_τ,j = f_c,j sech²(q̇_j/v) min(1, σ_v/v)`` (the friction's sensitivity to the
-backward-difference velocity noise ``σ_v = δ/T`` near a velocity reversal), ``ρ_M`` the
-relative inertia error and ``|M⁻¹|`` taken row-wise.
+backward-difference velocity noise ``σ_v = δ/T`` near a velocity reversal), ``ρ_w`` the
+relative error of the model left white (below) and ``|M⁻¹|`` taken row-wise.
 
-Friction, the model's largest error, is not noise but a *nuisance parameter* common to
-all blocks: the true friction is ``(1 + β_j) f_j(q̇)`` per joint with an unknown relative
-error ``β ~ 𝒩(0, ρ_f² I)``, so ``r_h = G_h β + e`` with ``G_h = −T² Σ w_i M_{h,i}⁻¹
-diag(f_i)``. Integrating ``β`` out (a Gaussian mixture likelihood, exact for this
-model) gives, after ``n`` blocks,
+The model's errors, friction and inertia, are not noise but *nuisance parameters*
+common to all blocks: the true friction is ``(1 + β_j) f_j(q̇)`` per joint and the true
+proximal inertias and load mass are ``(1 + θ_i)`` times the model's, with unknown relative
+errors ``β ~ 𝒩(0, ρ_f² I)``, ``θ ~ 𝒩(0, ρ_M² I)``. To first order ``a_h`` moves by
+``−M_h⁻¹ diag(f) β + S_h θ`` (``S_h = ∂a_h/∂θ``, a secant over a 5 % change of each
+parameter, :func:`scaled_models`), so ``r_h = G_h ν + e`` with ``ν = (β, θ)`` (5) and
+``G_h = T² Σ w_i [−M_{h,i}⁻¹ diag(f_i), S_{h,i}]``. Integrating ``ν ~ 𝒩(μ_0, P_0⁻¹)`` out
+(a Gaussian mixture likelihood, exact for this linearized model) gives, after ``n`` blocks,
 
-    ln p(r | h) = −½ Σ_b (r_bᵀR_b⁻¹r_b + ln|2πR_b|) + ½ ηᵀΛ⁻¹η − ½ ln|ρ_f² Λ|,
-    Λ = I/ρ_f² + Σ_b G_bᵀR_b⁻¹G_b,   η = Σ_b G_bᵀR_b⁻¹r_b                                  (4)
+    ln p(r | h) = −½ Σ_b (r_bᵀR_b⁻¹r_b + ln|2πR_b|) − ½ μ_0ᵀP_0μ_0
+                  + ½ (η + P_0μ_0)ᵀ Λ⁻¹ (η + P_0μ_0) − ½ ln(|Λ| / |P_0|),
+    Λ = P_0 + Σ_b G_bᵀR_b⁻¹G_b,   η = Σ_b G_bᵀR_b⁻¹r_b                                  (4)
 
-so a friction error that shifts every block the same way is learned rather than mistaken
-for the other branch (this, not more data, is what the crossings after a slow approach
-lacked: there the end-effector's inertial torques are a few hundredths of N·m, the size
-of a 20 % friction error).
+so a model error that shifts every block the same way is learned rather than mistaken
+for the other branch. ``R_b`` then keeps, of the model's uncertainty, only a small white
+part ``ρ_w |a_h|`` (``white_inertia_error``: the linearization, unmodelled effects) in
+place of ``ρ_M |a_h|`` of eq. (3). (The first versions treated the inertia error as white
+noise per block, ``σ_a`` of eq. (3) with ``ρ_M = 0.1``: the inertial contrast between the
+branches just after a slow crossing, a few per cent of ``a_h``, was drowned in it.)
+
+The errors are the same on both sides of the locus. When the evidence restarts (below)
+while a mode ``m`` is decided, the posterior of ``ν`` under ``m``,
+
+    P_1 = P_0 + Σ_b G_{m,b}ᵀR_b⁻¹G_{m,b},   μ_1 = P_1⁻¹ (P_0μ_0 + η_m)                     (6)
+
+becomes the prior of the next segment, for both branches (``carry_nuisance``): by the
+second crossing of the paper's trajectory, the second of motion before it has identified
+the friction errors to about 0.01 and the inertia errors to a few hundredths, and the
+branches' contrast after the locus is no longer shared with an unknown friction scale.
+The carried prior rests on a decision, so on an error probability α; an undecided segment
+leaves the prior as it was.
 
 Sequential probability ratio test (Wald). ``Λ_n = ln p(r | +) − ln p(r | −)`` is the
 log-likelihood ratio of the blocks since the last restart; its increments are clipped to
@@ -113,13 +131,28 @@ class BranchPrediction:
     """What branch ``h`` predicts at one sample: ``acceleration`` ``a_h`` [rad/s²] (2,),
     ``inverse_mass`` ``M_h⁻¹ = ∂a_h/∂τ`` [1/(kg·m²)] (2, 2) and ``friction`` ``f(q̇)``
     [N·m] (2,) (both ``None`` near the locus), ``inverse_condition`` ``1/κ(A_h)``,
-    ``position`` ``x_h`` [m]."""
+    ``position`` ``x_h`` [m]; ``parameter_sensitivity`` ``S_h = ∂a_h/∂θ`` [rad/s²] (2, 3)
+    for the relative errors ``θ`` of the two proximal inertias and the load's mass (when
+    :func:`branch_prediction` got the scaled models, else ``None``)."""
 
     acceleration: np.ndarray | None
     inverse_mass: np.ndarray | None
     friction: np.ndarray | None
     inverse_condition: float
     position: np.ndarray
+    parameter_sensitivity: np.ndarray | None = None
+
+
+#: The step of the secant ``S_h`` (relative parameter change).
+PARAMETER_STEP = 0.05
+
+
+def scaled_models(model: FiveBar, step: float = PARAMETER_STEP) -> tuple:
+    """``model`` with each of ``θ`` (proximal inertias ``Z_1``, ``Z_2``, load mass ``m``)
+    scaled by ``1 + step``: the secants of ``S_h``."""
+    return (model.with_model_scale(inertia=(1.0 + step, 1.0)),
+            model.with_model_scale(inertia=(1.0, 1.0 + step)),
+            model.with_model_scale(mass=1.0 + step))
 
 
 def _inverse_condition(model: FiveBar, x, q) -> float:
@@ -136,10 +169,12 @@ def branch_acceleration(model: FiveBar, x, q, q_dot, tau) -> np.ndarray:
 
 
 def branch_prediction(model: FiveBar, q, q_dot, tau, mode: int, *,
-                      min_inverse_condition: float = 1e-6) -> BranchPrediction | None:
+                      min_inverse_condition: float = 1e-6,
+                      scaled: tuple | None = None) -> BranchPrediction | None:
     """Eq. (1) on branch ``mode`` (±1). ``None`` when the forward geometry is undefined
     (coincident elbows) or at a Type 1 singularity; ``acceleration`` ``None`` when
-    ``1/κ(A) < min_inverse_condition`` (at the locus ``K_h`` is undefined)."""
+    ``1/κ(A) < min_inverse_condition`` (at the locus ``K_h`` is undefined). ``scaled``
+    (:func:`scaled_models`) adds ``parameter_sensitivity``."""
     q = np.asarray(q, float)
     try:
         x = model.forward_geometry(q, mode)
@@ -150,10 +185,13 @@ def branch_prediction(model: FiveBar, q, q_dot, tau, mode: int, *,
         a = branch_acceleration(model, x, q, q_dot, tau)
         inverse_mass = np.column_stack(
             [branch_acceleration(model, x, q, q_dot, tau + unit) - a for unit in np.eye(2)])
+        sensitivity = None if scaled is None else np.column_stack(
+            [(branch_acceleration(other, x, q, q_dot, tau) - a) / PARAMETER_STEP
+             for other in scaled])
     except (ValueError, Type1SingularityError):
         return None
     return BranchPrediction(a, inverse_mass, model.friction_torque(q_dot), inverse_condition,
-                            np.asarray(x, float))
+                            np.asarray(x, float), sensitivity)
 
 
 def point_mass_joint_acceleration(model: FiveBar, q, q_dot, tau, mode: int) -> np.ndarray:
@@ -189,13 +227,16 @@ class ValidationSettings:
     ``period`` T [s]; ``counts_per_revolution`` (0 = ideal encoder); ``span`` N [samples];
     ``alpha`` the symmetric SPRT error probability; ``block_llr_limit`` ℓ_max as a fraction
     of the threshold; ``inertia_error`` ρ_M, ``friction_error`` ρ_f (relative, the prior
-    standard deviation of the friction nuisance β); ``inverse_condition_gate`` the 1/κ
+    standard deviations of the inertial nuisance θ and of the friction nuisance β, eq. 4);
+    ``white_inertia_error`` ρ_w (the model's relative error left white per block with the
+    nuisance treatment); ``carry_nuisance`` (eq. 6); ``inverse_condition_gate`` the 1/κ
     below which evidence is dropped (and Λ restarts); ``min_angle_noise`` [rad] the floor
     of the angle noise for ideal encoders; ``friction_treatment``: ``nuisance`` (eq. 4,
     the default) or ``noise`` (the first version's test: the friction error
-    ``ρ_f |M⁻¹| |f|`` added to ``σ_a`` block by block as if independent, no nuisance; kept
-    to show why it was slow); ``kinematic_llr_limit`` ℓ_k as a fraction of the threshold
-    (0 switches the kinematic cue off), ``max_acceleration`` a_max [m/s²],
+    ``ρ_f |M⁻¹| |f|`` and the inertia error ``ρ_M |a_h|`` added to ``σ_a`` block by block
+    as if independent, no nuisance; kept to show why it was slow); ``kinematic_llr_limit``
+    ℓ_k as a fraction of the threshold (0 switches the kinematic cue off),
+    ``max_acceleration`` a_max [m/s²],
     ``position_noise`` σ_0 [m] and ``velocity_baseline`` [samples] of the kinematic cue
     (eq. 5).
     """
@@ -207,6 +248,8 @@ class ValidationSettings:
     block_llr_limit: float = 0.5
     inertia_error: float = 0.1
     friction_error: float = 0.2
+    white_inertia_error: float = 0.02
+    carry_nuisance: bool = True
     inverse_condition_gate: float = 0.03
     min_angle_noise: float = 1e-6
     friction_treatment: str = "nuisance"
@@ -224,7 +267,8 @@ class ValidationSettings:
         if not (isinstance(self.span, int) and self.span >= 1):
             raise ValueError(f"span must be an integer ≥ 1, got {self.span!r}")
         wald_threshold(self.alpha)
-        for name in ("inertia_error", "friction_error", "min_angle_noise"):
+        for name in ("inertia_error", "friction_error", "min_angle_noise",
+                     "white_inertia_error"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         if not 0.0 <= self.kinematic_llr_limit < 1.0:
@@ -245,28 +289,53 @@ class ValidationSettings:
 
 @dataclass
 class _Evidence:
-    """The sufficient statistics of eq. (4) for one branch."""
+    """The sufficient statistics of eq. (4) for one branch, and the nuisance's Gaussian
+    prior ``𝒩(μ_0, P_0⁻¹)`` (``None``: ``μ_0 = 0``, ``P_0 = I/ρ²``, given at evaluation)."""
 
     quadratic: float = 0.0              # Σ rᵀR⁻¹r + ln|2πR|
-    information: np.ndarray = None      # Λ − I/ρ_f²
-    score: np.ndarray = None            # η
-
-    def __post_init__(self):
-        self.information = np.zeros((2, 2)) if self.information is None else self.information
-        self.score = np.zeros(2) if self.score is None else self.score
+    information: np.ndarray = None      # Σ GᵀR⁻¹G
+    score: np.ndarray = None            # η = Σ GᵀR⁻¹r
+    prior_mean: np.ndarray | None = None
+    prior_precision: np.ndarray | None = None
 
     def add(self, residual, variance, sensitivity):
         self.quadratic += float(np.sum(residual**2 / variance + np.log(2.0 * math.pi * variance)))
         weighted = sensitivity.T / variance       # Gᵀ R⁻¹ (R diagonal)
+        if self.information is None:
+            size = sensitivity.shape[1]
+            self.information, self.score = np.zeros((size, size)), np.zeros(size)
         self.information = self.information + weighted @ sensitivity
         self.score = self.score + weighted @ residual
 
-    def log_likelihood(self, prior_std: float) -> float:
-        precision = self.information + np.eye(2) / prior_std**2
-        _, logdet = np.linalg.slogdet(precision * prior_std**2)
-        return float(-0.5 * self.quadratic
-                     + 0.5 * self.score @ np.linalg.solve(precision, self.score)
-                     - 0.5 * logdet)
+    def copy(self) -> _Evidence:
+        return _Evidence(self.quadratic, *(None if v is None else v.copy() for v in (
+            self.information, self.score, self.prior_mean, self.prior_precision)))
+
+    def prior(self, prior_std, size: int) -> tuple[np.ndarray, np.ndarray]:
+        if self.prior_precision is not None:
+            return self.prior_mean, self.prior_precision
+        std = np.broadcast_to(np.asarray(prior_std, float), (size,))
+        return np.zeros(size), np.diag(1.0 / std**2)
+
+    def posterior(self, prior_std, size: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(μ_1, P_1)``: the nuisance's posterior after these blocks (eq. 6)."""
+        mean, precision = self.prior(prior_std, size)
+        if self.information is None:
+            return mean, precision
+        posterior = precision + self.information
+        return np.linalg.solve(posterior, precision @ mean + self.score), posterior
+
+    def log_likelihood(self, prior_std) -> float:
+        if self.information is None:
+            return -0.5 * self.quadratic
+        mean, precision = self.prior(prior_std, self.score.size)
+        posterior = precision + self.information
+        centred = self.score + precision @ mean
+        _, logdet_posterior = np.linalg.slogdet(posterior)
+        _, logdet_prior = np.linalg.slogdet(precision)
+        return float(-0.5 * self.quadratic - 0.5 * mean @ precision @ mean
+                     + 0.5 * centred @ np.linalg.solve(posterior, centred)
+                     - 0.5 * (logdet_posterior - logdet_prior))
 
 
 @dataclass
@@ -297,6 +366,7 @@ class CrossingModeTest:
     _positions: list = field(default_factory=list)
     _predicted: dict = field(default_factory=lambda: {1: [], -1: []})
     _evidence: dict = field(default_factory=lambda: {1: _Evidence(), -1: _Evidence()})
+    _scaled: tuple | None = None
 
     def copy(self) -> CrossingModeTest:
         """An independent copy (the block keeps one per context state)."""
@@ -312,9 +382,20 @@ class CrossingModeTest:
         clone._history = list(self._history)
         clone._positions = list(self._positions)
         clone._predicted = {h: list(v) for h, v in self._predicted.items()}
-        clone._evidence = {h: _Evidence(e.quadratic, e.information.copy(), e.score.copy())
-                           for h, e in self._evidence.items()}
+        clone._evidence = {h: e.copy() for h, e in self._evidence.items()}
+        clone._scaled = self._scaled
         return clone
+
+    @property
+    def nuisance(self) -> bool:
+        return self.settings.friction_treatment == "nuisance"
+
+    def prior_std(self) -> np.ndarray:
+        """The nuisance's prior standard deviations: friction ``β`` (2), then, with the
+        nuisance treatment, the inertial ``θ`` (3)."""
+        s = self.settings
+        return np.array([s.friction_error] * 2 + ([s.inertia_error] * 3 if self.nuisance
+                                                   else []))
 
     @property
     def decision(self) -> int:
@@ -380,20 +461,32 @@ class CrossingModeTest:
         if not self._inside:
             self._enter()
             self._inside = True
+        std = self.prior_std()
+        if self.settings.carry_nuisance and self.decision != 0:
+            # The model's errors are the same on both sides of the locus: what the blocks
+            # since the last restart taught about them, on the branch decided, is the
+            # prior of the blocks after it (eq. 6).
+            mean, precision = self._evidence[self.decision].posterior(std, std.size)
+        else:
+            mean, precision = self._evidence[1].prior(std, std.size)
         self.llr, self._raw_llr, self.blocks = 0.0, 0.0, 0
         self.dynamic_llr = self.kinematic_llr_term = 0.0
         self.restarts += 1
         self._positions = []
         self._predicted = {1: [], -1: []}
-        self._evidence = {1: _Evidence(), -1: _Evidence()}
+        self._evidence = {h: _Evidence(prior_mean=mean, prior_precision=precision)
+                          for h in (1, -1)}
 
     def update(self, q, q_dot, tau) -> int:
         """One sample; returns :attr:`decision` after it."""
         s = self.settings
         q = np.asarray(q, float)
         q_dot = np.asarray(q_dot, float)
+        if self.nuisance and self._scaled is None:
+            self._scaled = scaled_models(self.model)
         predictions = {h: branch_prediction(self.model, q, q_dot, tau, h,
-                                            min_inverse_condition=s.inverse_condition_gate)
+                                            min_inverse_condition=s.inverse_condition_gate,
+                                            scaled=self._scaled if self.nuisance else None)
                        for h in (1, -1)}
         self._samples += 1
         if any(p is None or p.acceleration is None for p in predictions.values()):
@@ -411,15 +504,20 @@ class CrossingModeTest:
         self._history = (self._history + [q])[-(s.velocity_baseline + 1):]
         self._positions.append(q)
         sigma_tau = self.velocity_noise_torque(q_dot)
-        nuisance = s.friction_treatment == "nuisance"
+        nuisance = self.nuisance
         for h, p in predictions.items():
-            spread = (np.sqrt((p.inverse_mass**2) @ (sigma_tau**2))
-                      + s.inertia_error * np.abs(p.acceleration))
             friction_effect = p.inverse_mass * p.friction          # M⁻¹ diag(f)
-            if not nuisance:
-                spread = spread + s.friction_error * np.abs(friction_effect).sum(axis=1)
-                friction_effect = np.zeros((2, 2))
-            self._predicted[h].append((p.acceleration, spread, friction_effect))
+            if nuisance:
+                spread = (np.sqrt((p.inverse_mass**2) @ (sigma_tau**2))
+                          + s.white_inertia_error * np.abs(p.acceleration))
+                # ∂a/∂β = −M⁻¹ diag(f), ∂a/∂θ = S: the effect E with G = −T² Σ w E.
+                effect = np.hstack([friction_effect, -p.parameter_sensitivity])
+            else:
+                spread = (np.sqrt((p.inverse_mass**2) @ (sigma_tau**2))
+                          + s.inertia_error * np.abs(p.acceleration)
+                          + s.friction_error * np.abs(friction_effect).sum(axis=1))
+                effect = np.zeros((2, 2))
+            self._predicted[h].append((p.acceleration, spread, effect))
         if len(self._positions) < 2 * s.span + 1:
             return self.decision
         # Block complete: positions q_{k−2N}..q_k (2N+1), predictions a_{k−2N}..a_{k−1}
@@ -436,8 +534,8 @@ class CrossingModeTest:
             residual = measured - weights @ accelerations
             variance = quantization + (weights @ spreads) ** 2
             self._evidence[h].add(residual, variance, sensitivity)
-        raw = (self._evidence[1].log_likelihood(s.friction_error)
-               - self._evidence[-1].log_likelihood(s.friction_error))
+        std = self.prior_std()
+        raw = (self._evidence[1].log_likelihood(std) - self._evidence[-1].log_likelihood(std))
         contribution = raw - self._raw_llr
         self._raw_llr = raw
         limit = s.block_llr_limit * s.threshold

@@ -2,13 +2,20 @@
 flags a bounce-back, and the supervisor holds the end-effector in the actual mode (the
 plant's mode only compared)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from blocks.crossing_supervisor import CrossingSupervisor
+from diagrams.campaign import load_campaign
 from diagrams.mechanisms import load_scenario_file
 from diagrams.simulation import simulate
+from models.config.campaign import expand_campaign
 from models.mechanisms.five_bar import FiveBar
+
+CAMPAIGN = (Path(__file__).resolve().parents[2] / "models" / "scenarios" / "campaigns"
+            / "crossing_validation.yaml")
 
 BOUNCE = """
 name: bounce
@@ -165,3 +172,24 @@ def test_stop_restarts_in_the_new_mode_when_the_robot_runs_through_the_locus():
     np.testing.assert_array_equal(second[2:4], first[2:4])     # the detection point stays
     np.testing.assert_allclose(second[6:8], q + 0.01)
     np.testing.assert_allclose(supervisor.stop_reference(second, 0.2)[0], q + 0.01)
+
+
+@pytest.mark.slow
+def test_a_slow_second_crossing_is_validated_within_50_ms_of_its_window():
+    """Campaign run 0073 (ω = 12 rad/s, the controller's model wrong by up to 10 %, its
+    friction ×0.8…1.2): the second crossing lags the plan by 39 ms, near the robot's
+    slowest; with the inertia error as white noise per block and the model's errors
+    relearned after each visit of the locus it was validated 56 ms after its window. The
+    inertial nuisance carried across the locus decides it within 50 ms, correctly."""
+    run = next(r for r in expand_campaign(load_campaign(CAMPAIGN)) if r.run_id == "0073")
+    metrics = simulate(load_scenario_file(text=run.scenario_yaml)).metrics
+    # Both crossings inside their windows (the run misses its last leg's end by 6.5 mm
+    # under these gains, which is not the validator's business).
+    assert len(metrics["crossing_times"]) == 2 and "not validated" not in metrics["failure"]
+    for t, record in zip(metrics["crossing_times"], metrics["crossing_validation"],
+                         strict=True):
+        assert record["window_s"][0] <= t <= record["window_s"][1]
+    assert metrics["crossing_times"][1] - metrics["planned_crossing_times"][1] > 0.035
+    for record in metrics["crossing_validation"]:
+        assert record["validated"] and record["validated_mode"] == record["true_mode"]
+    assert metrics["crossing_validation"][1]["latency_s"] <= 0.05

@@ -164,10 +164,19 @@ def _kinematic_guess(samples, measured):
 
 
 def _validate(samples, measured, model, counts):
+    """The test run on the samples; ``decisions`` lists the decisions taken since its last
+    restart (the robot's last visit of the locus), as the block's verdict sees them."""
     test = CrossingModeTest(model=model, settings=ValidationSettings(
         period=PERIOD, counts_per_revolution=counts), initial_mode=1)
+    decisions = []
     for (_, _, _, tau, _), (q, q_dot) in zip(samples, measured, strict=True):
+        restarts = test.restarts
         test.update(q, q_dot, tau)
+        if test.restarts != restarts:
+            decisions = []
+        if test.decision != 0:
+            decisions.append(test.decision)
+    test.decisions = decisions
     return test
 
 
@@ -188,7 +197,9 @@ def test_dynamic_cue_finds_the_true_mode(case, counts):
     measured = _measure(samples, counts)
     model = ROBOT.with_model_scale(inertia=(1.1, 0.9), mass=0.9, friction=1.2)
     test = _validate(samples, measured, model, counts)
-    assert test.decision == samples[-1][4]
+    # The verdict is the first decision after the last visit of the locus; no later one
+    # may contradict it.
+    assert test.decisions and set(test.decisions) == {samples[-1][4]}
 
 
 @pytest.mark.parametrize("case", ["stall_then_across", "slow_approach_bounce"])
@@ -199,4 +210,4 @@ def test_the_kinematic_prediction_alone_picks_the_wrong_branch(case):
     measured = _measure(samples, 2**17)
     guess = _kinematic_guess(samples, measured)
     assert guess[-1] != samples[-1][4]
-    assert _validate(samples, measured, ROBOT, 2**17).decision == samples[-1][4]
+    assert set(_validate(samples, measured, ROBOT, 2**17).decisions) == {samples[-1][4]}
