@@ -324,7 +324,7 @@ def main(argv=None) -> int:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--number", type=int, default=2000, help="calls per repeat")
     parser.add_argument("--repeat", type=int, default=7, help="repeats (best is kept)")
-    parser.add_argument("--simulation-repeats", type=int, default=5,
+    parser.add_argument("--simulation-repeats", type=int, default=10,
                         help="runs of the default scenario (best is kept); 0 skips it")
     parser.add_argument("--campaign-runs", type=int, default=12,
                         help="runs of paper_robustness timed for the throughput; 0 skips it")
