@@ -252,6 +252,31 @@ def forward_geometry_kernel(geometry, q0, q1):
 
 _forward_geometry_on_floats = float_kernel(forward_geometry_kernel)
 
+def det_a_kernel(geometry, x0, x1, q0, q1, from_inverse_geometry):
+    """Kernel (:mod:`models.compiled`) of :meth:`FiveBar.det_A` on floats: ``(det A,
+    status)``, ``status`` 1 or 2 when that arm cannot reach ``x`` (then ``det A`` is not
+    computed), else 0; ``q`` from the working mode's inverse geometry (the operations of
+    :func:`joint_motion_kernel`) when ``from_inverse_geometry``, else ``(q0, q1)``."""
+    (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
+     w_b) = geometry
+    if from_inverse_geometry:
+        dx, dy = x0 - a1x, x1 - a1y
+        r = sqrt(dx * dx + dy * dy)
+        if not inner_a < r < outer_a:
+            return 0.0, 1.0
+        q0 = atan2(dy, dx) + w_a * acos((l1a * l1a + r * r - l2a * l2a) / (2.0 * l1a * r))
+        dx, dy = x0 - a2x, x1 - a2y
+        r = sqrt(dx * dx + dy * dy)
+        if not inner_b < r < outer_b:
+            return 0.0, 2.0
+        q1 = atan2(dy, dx) + w_b * acos((l1b * l1b + r * r - l2b * l2b) / (2.0 * l1b * r))
+    r1x, r1y = x0 - a1x - l1a * cos(q0), x1 - a1y - l1a * sin(q0)
+    r2x, r2y = x0 - a2x - l1b * cos(q1), x1 - a2y - l1b * sin(q1)
+    return r1x * r2y - r1y * r2x, 0.0
+
+
+_det_a_on_floats = float_kernel(det_a_kernel)
+
 
 def _pair(values, name: str, kind=float) -> tuple:
     try:
@@ -825,25 +850,18 @@ class FiveBar:
 
     def det_A_samples(self, x, q=None) -> np.ndarray:
         """:meth:`det_A` at every row of ``x`` (n × 2) [m²], ``q`` (n × 2) from the inverse
-        geometry of the working mode when omitted: the same formulas on NumPy arrays of
-        floats (a log's thousands of samples), equal to :meth:`det_A` row by row to
-        round-off. Raises like :meth:`inverse_geometry` at the first unreachable row."""
-        x = np.asarray(x, dtype=float).reshape(-1, 2)
-        if q is None:
-            q = np.empty_like(x)
-            for arm, (ax, ay, l1, l2, inner, outer) in enumerate(self._arm_constants):
-                dx, dy = x[:, 0] - ax, x[:, 1] - ay
-                r = np.hypot(dx, dy)
-                unreachable = np.nonzero(~((inner < r) & (r < outer)))[0]
-                if unreachable.size:
-                    self.inverse_geometry(x[unreachable[0]])  # raises, naming the point
-                cos_elbow = (l1 * l1 + r * r - l2 * l2) / (2.0 * l1 * r)
-                q[:, arm] = np.arctan2(dy, dx) + self.working_mode[arm] * np.arccos(cos_elbow)
-        q = np.asarray(q, dtype=float).reshape(-1, 2)
-        a1x, a1y, a2x, a2y, l1a, l1b = self._loop_constants
-        r1x, r1y = x[:, 0] - a1x - l1a * np.cos(q[:, 0]), x[:, 1] - a1y - l1a * np.sin(q[:, 0])
-        r2x, r2y = x[:, 0] - a2x - l1b * np.cos(q[:, 1]), x[:, 1] - a2y - l1b * np.sin(q[:, 1])
-        return r1x * r2y - r1y * r2x
+        geometry of the working mode when omitted: a log's thousands of samples on floats,
+        through the compiled :func:`det_a_kernel` (the same floats as :meth:`det_A` row by
+        row). Raises like :meth:`inverse_geometry` at the first unreachable row."""
+        x = np.asarray(x, dtype=float).reshape(-1, 2).tolist()
+        given = q is not None
+        q = np.asarray(q, dtype=float).reshape(-1, 2).tolist() if given else [(0.0, 0.0)] * len(x)
+        geometry, out = self.geometry_kernel_constants, np.empty(len(x))
+        for k, ((x0, x1), (q0, q1)) in enumerate(zip(x, q, strict=True)):
+            out[k], status = _det_a_on_floats(geometry, x0, x1, q0, q1, not given)
+            if status != 0.0:
+                self._joint_angles((x0, x1))  # raises, naming the point and the arm
+        return out
 
     def assembly_mode(self, x, q=None) -> int:
         """Assembly mode ±1 = sign det A (0 exactly on the Type 2 locus)."""

@@ -64,9 +64,10 @@ def test_det_a_on_arrays_equals_det_a_row_by_row(name):
     states = _reachable_states(robot, 300, np.random.default_rng(18))
     x = np.array([state[0] for state in states])
     expected = [robot.det_A(point) for point in x]
-    np.testing.assert_allclose(robot.det_A_samples(x), expected, rtol=0.0, atol=1e-14)
+    np.testing.assert_array_equal(robot.det_A_samples(x), expected)  # the same floats
     q = np.array([robot.inverse_geometry(point) for point in x])
-    np.testing.assert_allclose(robot.det_A_samples(x, q), expected, rtol=0.0, atol=1e-14)
+    np.testing.assert_array_equal(robot.det_A_samples(x, q), [
+        robot.det_A(point, angles) for point, angles in zip(x, q, strict=True)])
     with pytest.raises(ValueError, match="out of reach of arm"):
         robot.det_A_samples(np.vstack([x[:3], [[0.0, 0.5]]]))
 
