@@ -28,6 +28,8 @@ from __future__ import annotations
 import math
 import types
 
+import numpy as np
+
 try:  # the optional extra "fast"
     import numba
 except ImportError:  # pragma: no cover - exercised where the extra is not installed
@@ -48,6 +50,18 @@ def all_floats(values) -> bool:
     """Whether every entry of ``values`` is a Python float: the inputs the float route of a
     kernel takes (AutoDiffXd, and NumPy scalars, take the generic route)."""
     return _FLOAT_ONLY.issuperset(map(type, values))
+
+
+def float_constants(values):
+    """A kernel's constants as its float route takes them fastest: a read-only float64
+    array when :data:`COMPILED` (Numba passes an array in about 0.4 µs less than a tuple
+    of floats), else the tuple of floats itself. The generic route takes the tuple."""
+    values = tuple(float(v) for v in values)
+    if not COMPILED:
+        return values
+    array = np.array(values)
+    array.flags.writeable = False
+    return array
 
 
 def float_kernel(kernel):

@@ -281,10 +281,15 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
     smoothing = (robot.friction_smoothing_velocity if friction_smoothing_velocity is None
                  else friction_smoothing_velocity)
     scalars = (x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, v0, v1)
-    kernel = _computed_torque_on_floats if all_floats(scalars) else computed_torque_kernel
+    if all_floats(scalars):
+        kernel = _computed_torque_on_floats
+        geometry, dynamics = robot.float_geometry_constants, robot.float_dynamics_constants
+    else:
+        kernel = computed_torque_kernel
+        geometry, dynamics = robot.geometry_kernel_constants, robot.dynamics_kernel_constants
     (tau1, tau2, sigma, sigma_s, inverse_condition, kx, ky, xdd1, xdd2, dropped, px1, px2,
-     status) = kernel(robot.geometry_kernel_constants, robot.dynamics_kernel_constants, code,
-                      *scalars, float(epsilon), float(epsilon_s), float(smoothing))
+     status) = kernel(geometry, dynamics, code, *scalars, float(epsilon), float(epsilon_s),
+                      float(smoothing))
     if status == 1.0:
         raise ValueError(f"computed torque undefined at a Type 1 singularity, x = "
                          f"{[value_of(v) for v in (x0, x1)]}")

@@ -119,8 +119,11 @@ def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_reference,
     kernel, :func:`velocity_estimate_kernel`: compiled on Python floats, as written on
     AutoDiffXd."""
     scalars = (*unpack2(x), *unpack2(q), *unpack2(q_dot), *unpack2(x_dot_reference))
-    kernel = _velocity_estimate_on_floats if all_floats(scalars) else velocity_estimate_kernel
-    x_dot0, x_dot1, sigma = kernel(robot.geometry_kernel_constants, *scalars, float(epsilon))
+    if all_floats(scalars):
+        kernel, geometry = _velocity_estimate_on_floats, robot.float_geometry_constants
+    else:
+        kernel, geometry = velocity_estimate_kernel, robot.geometry_kernel_constants
+    x_dot0, x_dot1, sigma = kernel(geometry, *scalars, float(epsilon))
     return np.array([x_dot0, x_dot1]), sigma
 
 

@@ -78,7 +78,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from models.compiled import float_kernel
+from models.compiled import float_constants, float_kernel
 from models.scalar import (
     acos,
     atan2,
@@ -439,16 +439,21 @@ class FiveBar:
                  and m_g == self.end_effector_mass
                  and sum(self.distal_masses) + sum(self.distal_inertias) == 0.0)
         setattr_(self, "_has_viscous_friction", self.viscous_friction != (0.0, 0.0))
-        # The constants of the per-tick kernels (all floats, see models.compiled).
+        # The constants of the per-tick kernels (all floats, see models.compiled); the
+        # float_* copies are the ones their compiled float route takes.
         (arm_a, arm_b), (w_a, w_b) = self._arm_constants, self.working_mode
         setattr_(self, "geometry_kernel_constants",
                  tuple(float(v) for v in (*arm_a, w_a, *arm_b, w_b)))
+        setattr_(self, "float_geometry_constants",
+                 float_constants(self.geometry_kernel_constants))
         setattr_(self, "dynamics_kernel_constants", tuple(float(v) for v in (
             *self._type1_scales, self.is_point_mass_model,
             *self.proximal_inertias, self.end_effector_mass, *self._dynamics_constants,
             *self.coulomb_friction, *self.friction_offsets,
             self.friction_smoothing_velocity, self._has_viscous_friction,
             *self.viscous_friction)))
+        setattr_(self, "float_dynamics_constants",
+                 float_constants(self.dynamics_kernel_constants))
 
     def _lagrangian_constants(self):
         """``(M_qq,1, M_qq,2, k_1, k_2, M_xx, n_1, n_2, m_g, g_x, g_y)`` of the module
@@ -669,9 +674,11 @@ class FiveBar:
         ``(x_plus_0, x_plus_1, x_minus_0, x_minus_1, clamped)``. One kernel,
         :func:`forward_geometry_kernel`: compiled on Python floats, as written on
         AutoDiffXd."""
-        kernel = (_forward_geometry_on_floats if type(q0) is float and type(q1) is float
-                  else forward_geometry_kernel)
-        xp0, xp1, xm0, xm1, clamped, status = kernel(self.geometry_kernel_constants, q0, q1)
+        if type(q0) is float and type(q1) is float:
+            kernel, geometry = _forward_geometry_on_floats, self.float_geometry_constants
+        else:
+            kernel, geometry = forward_geometry_kernel, self.geometry_kernel_constants
+        xp0, xp1, xm0, xm1, clamped, status = kernel(geometry, q0, q1)
         if status != 0.0:
             raise ValueError(f"coincident elbows at q = ({value_of(q0)}, {value_of(q1)}): "
                              "forward geometry undefined")
@@ -760,11 +767,10 @@ class FiveBar:
         xdd0, xdd1 = (0.0, 0.0) if x_ddot is None else unpack2(x_ddot)
         if type(x0) is float and type(x1) is float and type(xd0) is float \
                 and type(xd1) is float and type(xdd0) is float and type(xdd1) is float:
-            kernel = _joint_motion_on_floats
+            kernel, geometry = _joint_motion_on_floats, self.float_geometry_constants
         else:
-            kernel = joint_motion_kernel
-        q0, q1, qd0, qd1, qdd0, qdd1, status = kernel(self.geometry_kernel_constants, x0, x1,
-                                                      xd0, xd1, xdd0, xdd1)
+            kernel, geometry = joint_motion_kernel, self.geometry_kernel_constants
+        q0, q1, qd0, qd1, qdd0, qdd1, status = kernel(geometry, x0, x1, xd0, xd1, xdd0, xdd1)
         if status != 0.0:
             if status < 3.0:
                 self._joint_angles((x0, x1))  # raises, naming the point and the arm
@@ -856,7 +862,7 @@ class FiveBar:
         x = np.asarray(x, dtype=float).reshape(-1, 2).tolist()
         given = q is not None
         q = np.asarray(q, dtype=float).reshape(-1, 2).tolist() if given else [(0.0, 0.0)] * len(x)
-        geometry, out = self.geometry_kernel_constants, np.empty(len(x))
+        geometry, out = self.float_geometry_constants, np.empty(len(x))
         for k, ((x0, x1), (q0, q1)) in enumerate(zip(x, q, strict=True)):
             out[k], status = _det_a_on_floats(geometry, x0, x1, q0, q1, not given)
             if status != 0.0:
@@ -1077,11 +1083,12 @@ class FiveBar:
         if type(x0) is float and type(x1) is float and type(xd0) is float \
                 and type(xd1) is float and type(tau0) is float and type(tau1) is float:
             kernel = _end_effector_acceleration_on_floats
+            geometry, dynamics = self.float_geometry_constants, self.float_dynamics_constants
         else:
             kernel = end_effector_acceleration_kernel
-        xdd0, xdd1, status = kernel(self.geometry_kernel_constants,
-                                    self.dynamics_kernel_constants, x0, x1, xd0, xd1, tau0,
-                                    tau1, type1_margin)
+            geometry, dynamics = self.geometry_kernel_constants, self.dynamics_kernel_constants
+        xdd0, xdd1, status = kernel(geometry, dynamics, x0, x1, xd0, xd1, tau0, tau1,
+                                    type1_margin)
         if status == 0.0:
             return xdd0, xdd1
         if status < 3.0:
