@@ -25,6 +25,8 @@ error message.
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 import types
 
@@ -64,16 +66,39 @@ def float_constants(values):
     return array
 
 
+#: The float route of every kernel made so far, by the kernel's name: a kernel calls
+#: another by name, and its float route calls the other's.
+FLOAT_ROUTES: dict = {}
+#: ``{name: (module, digest)}``: the digest of a kernel's source and of those it calls.
+_DIGESTS: dict = {}
+
+
 def float_kernel(kernel):
     """The float route of ``kernel`` (module docstring): its code with :data:`FLOAT_FUNCTIONS`
-    for the generic elementary functions, compiled by Numba (``njit``, cached on disk)
-    when :data:`COMPILED`."""
+    for the generic elementary functions and the float routes of the kernels made before
+    it (:data:`FLOAT_ROUTES`) for their generic names, compiled by Numba (``njit``, cached
+    on disk) when :data:`COMPILED`. A kernel may call only kernels made before it.
+
+    Numba keys a cached function by its own source file only, so a kernel calling one
+    from another module would keep its compiled code after that one changed. The float
+    route's name therefore carries a digest of its source and of the sources of the
+    kernels it calls: a change to any of them compiles it afresh."""
+    name, module = kernel.__name__, kernel.__module__
+    if name in _DIGESTS and _DIGESTS[name][0] != module:
+        raise ValueError(f"two kernels named {name!r} ({_DIGESTS[name][0]} and {module}): "
+                         "a kernel's name must be unique")
+    callees = sorted(n for n in set(kernel.__code__.co_names) if n in FLOAT_ROUTES)
+    digest = hashlib.sha1("\n".join([inspect.getsource(kernel)] +
+                                     [_DIGESTS[n][1] for n in callees]).encode()).hexdigest()
+    _DIGESTS[name] = (module, digest)
     namespace = dict(kernel.__globals__)
     namespace.update(FLOAT_FUNCTIONS)
-    on_floats = types.FunctionType(kernel.__code__, namespace, kernel.__name__,
-                                   kernel.__defaults__, kernel.__closure__)
-    on_floats.__qualname__ = f"{kernel.__qualname__}[float]"
+    namespace.update({n: FLOAT_ROUTES[n] for n in callees})
+    on_floats = types.FunctionType(kernel.__code__, namespace, name, kernel.__defaults__,
+                                   kernel.__closure__)
+    on_floats.__qualname__ = f"{kernel.__qualname__}[float-{digest[:12]}]"
     on_floats.__doc__ = kernel.__doc__
-    if numba is None:
-        return on_floats
-    return numba.njit(cache=True, error_model="numpy")(on_floats)
+    if numba is not None:
+        on_floats = numba.njit(cache=True, error_model="numpy")(on_floats)
+    FLOAT_ROUTES[name] = on_floats
+    return on_floats

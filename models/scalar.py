@@ -18,6 +18,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from models.compiled import float_kernel
+
 _FLOAT_TYPES = (float, int)
 _isfinite = math.isfinite
 _ndarray = np.ndarray
@@ -171,29 +173,32 @@ class Svd2x2(NamedTuple):
     det: object
 
 
+def svd_2x2_kernel(a11, a12, a21, a22):
+    """Kernel (:mod:`models.compiled`) of :func:`svd_2x2`: ``(e1², e1, e2, c, s, det A)``."""
+    det = a11 * a22 - a12 * a21
+    # Eigen-decomposition of AᵀA = [[p, r], [r, t]] (symmetric_2x2_eigen's operations).
+    p, r, t = a11 * a11 + a21 * a21, a11 * a12 + a21 * a22, a12 * a12 + a22 * a22
+    half_gap = sqrt(0.25 * (p - t) * (p - t) + r * r)
+    angle = 0.5 * atan2(2.0 * r, p - t)
+    e1_sq = 0.5 * (p + t) + half_gap
+    e1 = sqrt(e1_sq)
+    return e1_sq, e1, (det if det >= 0.0 else -det) / e1, cos(angle), sin(angle), det
+
+
+_svd_2x2_on_floats = float_kernel(svd_2x2_kernel)
+
+
 def svd_2x2(a11, a12, a21, a22) -> Svd2x2:
     """SVD of ``[[a11, a12], [a21, a22]]`` from the eigen-decomposition of ``AᵀA``.
 
     ``e1 = sqrt(λ_max(AᵀA))`` and ``e2 = |det A|/e1`` (accurate near a rank drop, where
     ``sqrt(λ_min)`` would lose half the digits); ``v1`` is the eigenvector of
     ``λ_max`` (:func:`symmetric_2x2_eigen`, continuous where the singular values differ).
-    Scalar-generic (float, AutoDiffXd); on floats about a microsecond.
+    Scalar-generic (float, AutoDiffXd); one kernel, :func:`svd_2x2_kernel`.
     """
-    det = a11 * a22 - a12 * a21
     if type(a11) is float and type(a12) is float and type(a21) is float and type(a22) is float:
-        # Fast path, the operations of symmetric_2x2_eigen inlined (same floats).
-        p, r, t = a11 * a11 + a21 * a21, a11 * a12 + a21 * a22, a12 * a12 + a22 * a22
-        half_gap = math.sqrt(0.25 * (p - t) * (p - t) + r * r)
-        angle = 0.5 * math.atan2(2.0 * r, p - t)
-        e1_sq = 0.5 * (p + t) + half_gap
-        e1 = math.sqrt(e1_sq)
-        return _new_tuple(Svd2x2, (e1_sq, e1, (det if det >= 0.0 else -det) / e1,
-                                   math.cos(angle), math.sin(angle), det))
-    e1_sq, _, (c, s) = symmetric_2x2_eigen(a11 * a11 + a21 * a21, a11 * a12 + a21 * a22,
-                                           a12 * a12 + a22 * a22)
-    e1 = sqrt(e1_sq)
-    e2 = (det if value_of(det) >= 0.0 else -det) / e1
-    return Svd2x2(e1_sq, e1, e2, c, s, det)
+        return _new_tuple(Svd2x2, _svd_2x2_on_floats(a11, a12, a21, a22))
+    return _new_tuple(Svd2x2, svd_2x2_kernel(a11, a12, a21, a22))
 
 
 _new_tuple = tuple.__new__

@@ -57,9 +57,14 @@ from typing import NamedTuple
 import numpy as np
 
 from models.compiled import all_floats, float_kernel
-from models.control.generic import check_threshold
-from models.mechanisms.five_bar import FiveBar
-from models.scalar import atan2, cos, sin, sqrt, tanh, unpack2, value_of
+from models.control.generic import check_threshold, proximity_blend_kernel
+from models.mechanisms.five_bar import (
+    FiveBar,
+    arm_geometry_kernel,
+    friction_kernel,
+    velocity_bias_kernel,
+)
+from models.scalar import cos, sin, svd_2x2_kernel, unpack2, value_of
 
 CONTROLLER_KINDS = ("robust", "robust_tracking", "classical", "pd")
 
@@ -134,41 +139,17 @@ def computed_torque_kernel(geometry, dynamics, kind, x0, x1, xd0, xd1, q0, q1, q
     :attr:`~models.mechanisms.five_bar.FiveBar.geometry_kernel_constants` and
     :attr:`~models.mechanisms.five_bar.FiveBar.dynamics_kernel_constants`; ``smoothing``
     the friction's ``v`` (``tanh(q̇/v)`` for ``sign``, exact sign at 0)."""
-    (a1x, a1y, l1a, _, _, _, _, a2x, a2y, l1b, _, _, _, _) = geometry
     (_, _, point_mass, z1, z2, m_point, mq1_, mq2_, k1_, k2_, m_xx, n1, n2, m_g, gx, gy,
-     coulomb1, coulomb2, offset1, offset2, _, viscous, viscous1, viscous2) = dynamics
+     _, _, _, _, _, _, _, _) = dynamics
     nan = math.nan
     zero = 0.0 * u0
-    # Friction on the desired joint rates (eq. 58 with the viscous term).
-    if smoothing > 0.0:
-        f1 = coulomb1 * tanh(v0 / smoothing) + offset1
-        f2 = coulomb2 * tanh(v1 / smoothing) + offset2
-    else:
-        sign1 = 1.0 if v0 > 0.0 else (-1.0 if v0 < 0.0 else 0.0)
-        sign2 = 1.0 if v1 > 0.0 else (-1.0 if v1 < 0.0 else 0.0)
-        f1 = coulomb1 * sign1 + offset1 + 0.0 * v0
-        f2 = coulomb2 * sign2 + offset2 + 0.0 * v1
-    if viscous:
-        f1, f2 = f1 + viscous1 * v0, f2 + viscous2 * v1
-    # A, B (eq. 1) and b (eq. 26) at the estimate.
+    f1, f2 = friction_kernel(dynamics, v0, v1, smoothing)  # on the desired joint rates
+    # A, B (eq. 1), b (eq. 26) at the estimate and the closed-form SVD of A.
     c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
-    r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
-    r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
-    b11 = -l1a * (r1y * c1 - r1x * s1)
-    b22 = -l1b * (r2y * c2 - r2x * s2)
-    w1x, w1y = xd0 + l1a * qd0 * s1, xd1 - l1a * qd0 * c1
-    w2x, w2y = xd0 + l1b * qd1 * s2, xd1 - l1b * qd1 * c2
-    bias1 = w1x * w1x + w1y * w1y + l1a * qd0 * qd0 * (r1x * c1 + r1y * s1)
-    bias2 = w2x * w2x + w2y * w2y + l1b * qd1 * qd1 * (r2x * c2 + r2y * s2)
-    # Closed-form SVD of A (models.scalar.svd_2x2, the same operations).
-    det = r1x * r2y - r1y * r2x
-    p, r, t = r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y, r1y * r1y + r2y * r2y
-    half_gap = sqrt(0.25 * (p - t) * (p - t) + r * r)
-    angle = 0.5 * atan2(2.0 * r, p - t)
-    e1_sq = 0.5 * (p + t) + half_gap
-    e1 = sqrt(e1_sq)
-    e2 = (det if det >= 0.0 else -det) / e1
-    c, s = cos(angle), sin(angle)
+    r1x, r1y, r2x, r2y, b11, b22 = arm_geometry_kernel(geometry, x0, x1, c1, s1, c2, s2)
+    bias1, bias2 = velocity_bias_kernel(geometry, c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0,
+                                        xd1, qd0, qd1)
+    e1_sq, e1, e2, c, s, det = svd_2x2_kernel(r1x, r1y, r2x, r2y)
     inverse_condition = e2 / e1
     if point_mass:
         mq1, mq2, m = z1, z2, m_point
@@ -198,12 +179,8 @@ def computed_torque_kernel(geometry, dynamics, kind, x0, x1, xd0, xd1, q0, q1, q
         xdd2 = -(r1x * g2 - r2x * g1) / det
         sigma = sigma_s = 1.0
     else:
-        ratio = inverse_condition / epsilon  # σ(1/κ, ε), eq. (39)
-        sigma = 1.0 + 0.0 * ratio if ratio >= 2.0 else (
-            0.0 * ratio if ratio <= 1.0 else ratio - 1.0)
-        ratio = inverse_condition / epsilon_s  # σ_s(1/κ, ε_s), eq. (52)
-        sigma_s = 1.0 + 0.0 * ratio if ratio >= 2.0 else (
-            0.0 * ratio if ratio <= 1.0 else ratio - 1.0)
+        sigma = proximity_blend_kernel(inverse_condition, epsilon)  # eq. (39)
+        sigma_s = proximity_blend_kernel(inverse_condition, epsilon_s)  # eq. (52)
         # Aᵀ (B u + b) in the right singular basis, then the blend (38) of A⁻¹ and of the
         # extended system (35) [A; M_xx v2ᵀ] ẍ = −[B u + b; v2ᵀ(M_xq u + c_x + g_x)].
         h1_, h2_ = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2

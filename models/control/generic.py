@@ -17,22 +17,30 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.scalar import value_of
+from models.compiled import float_kernel
+
+
+def proximity_blend_kernel(inverse_condition, epsilon):
+    """Kernel (:mod:`models.compiled`) of :func:`proximity_blend`."""
+    ratio = inverse_condition / epsilon
+    if ratio >= 2.0:
+        return 1.0 + 0.0 * ratio
+    if ratio <= 1.0:
+        return 0.0 * ratio
+    return ratio - 1.0
+
+
+float_kernel(proximity_blend_kernel)
 
 
 def proximity_blend(inverse_condition, epsilon: float):
     """Transition function of eqs. (39) and (52) on ``r = 1/κ``.
 
     ``σ = 1`` if ``r > 2ε``, ``(1 − κε)/(κε) = r/ε − 1`` if ``ε ≤ r ≤ 2ε``, ``0`` if
-    ``r < ε``: continuous and piecewise linear in ``r``. Scalar-generic (float or AutoDiffXd).
+    ``r < ε``: continuous and piecewise linear in ``r``. Scalar-generic (float or AutoDiffXd);
+    one kernel, :func:`proximity_blend_kernel`.
     """
-    ratio = inverse_condition / epsilon
-    r = value_of(ratio)
-    if r >= 2.0:
-        return 1.0 + 0.0 * ratio
-    if r <= 1.0:
-        return 0.0 * ratio
-    return ratio - 1.0
+    return proximity_blend_kernel(inverse_condition, epsilon)
 
 
 def check_threshold(name: str, epsilon: float) -> float:

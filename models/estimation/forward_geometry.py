@@ -28,8 +28,9 @@ from typing import NamedTuple
 import numpy as np
 
 from models.compiled import all_floats, float_kernel
-from models.mechanisms.five_bar import FiveBar
-from models.scalar import atan2, cos, sin, sqrt, unpack2, value_of
+from models.control.generic import proximity_blend_kernel
+from models.mechanisms.five_bar import FiveBar, arm_geometry_kernel
+from models.scalar import cos, sin, svd_2x2_kernel, unpack2, value_of
 
 #: Where the velocity component along ``ker A`` comes from near the locus: ``held`` (the
 #: previous estimate's) or ``desired`` (the reference's, paper §3.4).
@@ -80,25 +81,11 @@ def velocity_estimate_kernel(geometry, x0, x1, q0, q1, qd0, qd1, reference0, ref
     ``σ v2ᵀAᵀg/e2² + (1 − σ) v2ᵀẋ_ref`` with ``σ = σ(e2/e1, ε)`` (eq. 39), so no division by
     ``e2`` where ``σ = 0``. ``geometry``: the robot's
     :attr:`~models.mechanisms.five_bar.FiveBar.geometry_kernel_constants`."""
-    (a1x, a1y, l1a, _, _, _, _, a2x, a2y, l1b, _, _, _, _) = geometry
-    c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
-    r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
-    r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
-    b11 = -l1a * (r1y * c1 - r1x * s1)
-    b22 = -l1b * (r2y * c2 - r2x * s2)
+    r1x, r1y, r2x, r2y, b11, b22 = arm_geometry_kernel(geometry, x0, x1, cos(q0), sin(q0),
+                                                       cos(q1), sin(q1))
     g1, g2 = -b11 * qd0, -b22 * qd1  # A ẋ = g
-    # Closed-form SVD of A (models.scalar.svd_2x2, the same operations).
-    det = r1x * r2y - r1y * r2x
-    p, r, t = r1x * r1x + r2x * r2x, r1x * r1y + r2x * r2y, r1y * r1y + r2y * r2y
-    half_gap = sqrt(0.25 * (p - t) * (p - t) + r * r)
-    angle = 0.5 * atan2(2.0 * r, p - t)
-    e1_sq = 0.5 * (p + t) + half_gap
-    e1 = sqrt(e1_sq)
-    e2 = (det if det >= 0.0 else -det) / e1
-    c, s = cos(angle), sin(angle)
-    ratio = e2 / e1 / epsilon  # σ(1/κ, ε), eq. (39)
-    sigma = 1.0 + 0.0 * ratio if ratio >= 2.0 else (0.0 * ratio if ratio <= 1.0
-                                                     else ratio - 1.0)
+    e1_sq, e1, e2, c, s, _ = svd_2x2_kernel(r1x, r1y, r2x, r2y)
+    sigma = proximity_blend_kernel(e2 / e1, epsilon)  # eq. (39)
     # Aᵀ g in the right singular basis: v_iᵀ Aᵀ g = e_i u_iᵀ g.
     h1, h2 = r1x * g1 + r2x * g2, r1y * g1 + r2y * g2
     along_v1 = (c * h1 + s * h2) / e1_sq

@@ -95,31 +95,45 @@ from models.scalar import (
 _cos, _sin, _tanh, _sqrt = math.cos, math.sin, math.tanh, math.sqrt
 
 
-def end_effector_acceleration_kernel(geometry, dynamics, x0, x1, xd0, xd1, tau0, tau1,
-                                     type1_margin):
-    """Kernel (:mod:`models.compiled`) of :meth:`FiveBar.forward_dynamics_scalars`:
-    ``(ẍ0, ẍ1, status)`` with ``status`` 0 when the result holds, 1 or 2 when that arm
-    cannot reach ``x`` and 3 within ``type1_margin`` of a Type 1 singularity (then ``ẍ``
-    is not computed). ``geometry``, ``dynamics``: :attr:`FiveBar.geometry_kernel_constants`,
-    :attr:`FiveBar.dynamics_kernel_constants`.
-
-    The module docstring's dynamics: ``cos q_i, sin q_i`` of the inverse geometry without
-    its angles (``d = x − A_i1 = r (cos φ, sin φ)``, elbow ``c = cos α``, ``q = φ + w α``),
-    ``A``, ``B`` (eq. 1), ``J = −B⁻¹A``, ``q̇ = J ẋ``, ``b`` (eq. 26), the friction, then
-    ``M ẍ = Jᵀ(τ − f − g_q) + (Jᵀ M_qq + M_xq) B⁻¹ b − c_x − g_x`` solved by Cramer's
-    rule (the paper's point-mass robot: ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f) + Jᵀ Z B⁻¹ b``)."""
+# ------------------------------------------------------------------- per-tick kernels
+# Scalar arithmetic written once (models.compiled): run as written on AutoDiffXd, compiled
+# on floats. ``geometry`` is FiveBar.geometry_kernel_constants, ``dynamics``
+# FiveBar.dynamics_kernel_constants (their float_* copies on the compiled route).
+def inverse_geometry_kernel(geometry, x0, x1):
+    """``(q0, q1, status)``: the working mode's inverse geometry
+    ``q_i = atan2(d_y, d_x) + w_i acos((l1² + r² − l2²)/(2 l1 r))``, ``d = x − A_i1``,
+    ``r = |d|``; ``status`` 1 or 2 when that arm cannot reach ``x``, else 0."""
     (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
      w_b) = geometry
-    (type1_scale_a, type1_scale_b, point_mass, z1, z2, m, mq1, mq2, k1, k2, m_xx, n1, n2,
-     m_g, gx, gy, coulomb1, coulomb2, offset1, offset2, smoothing, viscous, viscous1,
-     viscous2) = dynamics
+    dx, dy = x0 - a1x, x1 - a1y
+    r = sqrt(dx * dx + dy * dy)
+    if not inner_a < r < outer_a:
+        return 0.0 * x0, 0.0 * x0, 1.0
+    q0 = atan2(dy, dx) + w_a * acos((l1a * l1a + r * r - l2a * l2a) / (2.0 * l1a * r))
+    dx, dy = x0 - a2x, x1 - a2y
+    r = sqrt(dx * dx + dy * dy)
+    if not inner_b < r < outer_b:
+        return 0.0 * x0, 0.0 * x0, 2.0
+    q1 = atan2(dy, dx) + w_b * acos((l1b * l1b + r * r - l2b * l2b) / (2.0 * l1b * r))
+    return q0, q1, 0.0
+
+
+float_kernel(inverse_geometry_kernel)
+
+
+def joint_directions_kernel(geometry, x0, x1):
+    """``(cos q11, sin q11, cos q21, sin q21, status)`` of the inverse geometry without its
+    angles: with ``d = x − A_i1 = r (cos φ, sin φ)``, the elbow's ``c = cos α`` and
+    ``q = φ + w α``, ``cos q = (d_x c − w d_y sin α)/r``, ``sin q = (d_y c + w d_x sin α)/r``,
+    ``sin α = √(1 − c²)``; ``status`` as :func:`inverse_geometry_kernel`'s."""
+    (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
+     w_b) = geometry
     zero = 0.0 * x0
-    # cos q_i, sin q_i of the working mode's inverse geometry.
     dx, dy = x0 - a1x, x1 - a1y
     r_sq = dx * dx + dy * dy
     r = sqrt(r_sq)
     if not inner_a < r < outer_a:
-        return zero, zero, 1.0
+        return zero, zero, zero, zero, 1.0
     c = (l1a * l1a + r_sq - l2a * l2a) / (2.0 * l1a * r)
     ws = w_a * sqrt(1.0 - c * c)
     c1, s1 = (dx * c - dy * ws) / r, (dy * c + dx * ws) / r
@@ -127,15 +141,80 @@ def end_effector_acceleration_kernel(geometry, dynamics, x0, x1, xd0, xd1, tau0,
     r_sq = dx * dx + dy * dy
     r = sqrt(r_sq)
     if not inner_b < r < outer_b:
-        return zero, zero, 2.0
+        return zero, zero, zero, zero, 2.0
     c = (l1b * l1b + r_sq - l2b * l2b) / (2.0 * l1b * r)
     ws = w_b * sqrt(1.0 - c * c)
-    c2, s2 = (dx * c - dy * ws) / r, (dy * c + dx * ws) / r
-    # A = [r1ᵀ; r2ᵀ] with r_i = x − E_i, B = diag(B11, B22) (eq. 1).
+    return c1, s1, (dx * c - dy * ws) / r, (dy * c + dx * ws) / r, 0.0
+
+
+float_kernel(joint_directions_kernel)
+
+
+def arm_geometry_kernel(geometry, x0, x1, c1, s1, c2, s2):
+    """``(r1x, r1y, r2x, r2y, B11, B22)`` of eq. (1) from ``cos q_i, sin q_i``:
+    ``A = [r1ᵀ; r2ᵀ]``, ``r_i = x − E_i``, ``E_i = A_i1 + l1_i (cos q_i, sin q_i)``,
+    ``B_ii = −l1_i (r_i,y cos q_i − r_i,x sin q_i)``."""
+    (a1x, a1y, l1a, _, _, _, _, a2x, a2y, l1b, _, _, _, _) = geometry
     r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
     r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
-    b11 = -l1a * (r1y * c1 - r1x * s1)
-    b22 = -l1b * (r2y * c2 - r2x * s2)
+    return r1x, r1y, r2x, r2y, -l1a * (r1y * c1 - r1x * s1), -l1b * (r2y * c2 - r2x * s2)
+
+
+float_kernel(arm_geometry_kernel)
+
+
+def velocity_bias_kernel(geometry, c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd0, qd1):
+    """``(b1, b2)`` of ``A ẍ + B q̈ + b = 0`` (eq. 26): ``b_i = |ẋ − Ė_i|² + l1_i q̇_i²
+    r_iᵀ(cos q_i, sin q_i)``."""
+    (_, _, l1a, _, _, _, _, _, _, l1b, _, _, _, _) = geometry
+    w1x, w1y = xd0 + l1a * qd0 * s1, xd1 - l1a * qd0 * c1
+    w2x, w2y = xd0 + l1b * qd1 * s2, xd1 - l1b * qd1 * c2
+    return (w1x * w1x + w1y * w1y + l1a * qd0 * qd0 * (r1x * c1 + r1y * s1),
+            w2x * w2x + w2y * w2y + l1b * qd1 * qd1 * (r2x * c2 + r2y * s2))
+
+
+float_kernel(velocity_bias_kernel)
+
+
+def friction_kernel(dynamics, qd0, qd1, smoothing):
+    """``(f1, f2)`` of eq. (58) plus the viscous term: ``f_c tanh(q̇/v) + f_off`` when
+    ``v = smoothing > 0``, the exact sign at ``v = 0``, ``+ f_v q̇``."""
+    (_, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _, coulomb1, coulomb2, offset1, offset2, _,
+     viscous, viscous1, viscous2) = dynamics
+    if smoothing > 0.0:
+        f1 = coulomb1 * tanh(qd0 / smoothing) + offset1
+        f2 = coulomb2 * tanh(qd1 / smoothing) + offset2
+    else:
+        sign1 = 1.0 if qd0 > 0.0 else (-1.0 if qd0 < 0.0 else 0.0)
+        sign2 = 1.0 if qd1 > 0.0 else (-1.0 if qd1 < 0.0 else 0.0)
+        f1 = coulomb1 * sign1 + offset1 + 0.0 * qd0
+        f2 = coulomb2 * sign2 + offset2 + 0.0 * qd1
+    if viscous:
+        return f1 + viscous1 * qd0, f2 + viscous2 * qd1
+    return f1, f2
+
+
+float_kernel(friction_kernel)
+
+
+def end_effector_acceleration_kernel(geometry, dynamics, x0, x1, xd0, xd1, tau0, tau1,
+                                     type1_margin):
+    """Kernel of :meth:`FiveBar.forward_dynamics_scalars`: ``(ẍ0, ẍ1, status)`` with
+    ``status`` 0 when the result holds, 1 or 2 when that arm cannot reach ``x`` and 3
+    within ``type1_margin`` of a Type 1 singularity (then ``ẍ`` is not computed).
+
+    The module docstring's dynamics: ``cos q_i, sin q_i`` of the inverse geometry
+    (:func:`joint_directions_kernel`), ``A``, ``B`` (eq. 1), ``J = −B⁻¹A``, ``q̇ = J ẋ``,
+    ``b`` (eq. 26), the friction, then
+    ``M ẍ = Jᵀ(τ − f − g_q) + (Jᵀ M_qq + M_xq) B⁻¹ b − c_x − g_x`` solved by Cramer's
+    rule (the paper's point-mass robot: ``(m I + Jᵀ Z J) ẍ = Jᵀ(τ − f) + Jᵀ Z B⁻¹ b``)."""
+    (type1_scale_a, type1_scale_b, point_mass, z1, z2, m, mq1, mq2, k1, k2, m_xx, n1, n2,
+     m_g, gx, gy, _, _, _, _, smoothing, _, _, _) = dynamics
+    zero = 0.0 * x0
+    c1, s1, c2, s2, status = joint_directions_kernel(geometry, x0, x1)
+    if status != 0.0:
+        return zero, zero, status
+    r1x, r1y, r2x, r2y, b11, b22 = arm_geometry_kernel(geometry, x0, x1, c1, s1, c2, s2)
     p1, p2 = abs(b11) / type1_scale_a, abs(b22) / type1_scale_b
     if not (p1 if p1 < p2 else p2) > type1_margin:
         return zero, zero, 3.0
@@ -143,22 +222,9 @@ def end_effector_acceleration_kernel(geometry, dynamics, x0, x1, xd0, xd1, tau0,
     j11, j12, j21, j22 = -r1x / b11, -r1y / b11, -r2x / b22, -r2y / b22
     qd1 = j11 * xd0 + j12 * xd1
     qd2 = j21 * xd0 + j22 * xd1
-    # b of A ẍ + B q̈ + b = 0 (eq. 26).
-    w1x, w1y = xd0 + l1a * qd1 * s1, xd1 - l1a * qd1 * c1
-    w2x, w2y = xd0 + l1b * qd2 * s2, xd1 - l1b * qd2 * c2
-    bias1 = w1x * w1x + w1y * w1y + l1a * qd1 * qd1 * (r1x * c1 + r1y * s1)
-    bias2 = w2x * w2x + w2y * w2y + l1b * qd2 * qd2 * (r2x * c2 + r2y * s2)
-    # Friction (eq. 58): tanh(q̇/v) for sign(q̇) when v > 0, plus the viscous term.
-    if smoothing > 0.0:
-        f1 = coulomb1 * tanh(qd1 / smoothing) + offset1
-        f2 = coulomb2 * tanh(qd2 / smoothing) + offset2
-    else:
-        sign1 = 1.0 if qd1 > 0.0 else (-1.0 if qd1 < 0.0 else 0.0)
-        sign2 = 1.0 if qd2 > 0.0 else (-1.0 if qd2 < 0.0 else 0.0)
-        f1 = coulomb1 * sign1 + offset1 + 0.0 * qd1
-        f2 = coulomb2 * sign2 + offset2 + 0.0 * qd2
-    if viscous:
-        f1, f2 = f1 + viscous1 * qd1, f2 + viscous2 * qd2
+    bias1, bias2 = velocity_bias_kernel(geometry, c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0,
+                                        xd1, qd1, qd2)
+    f1, f2 = friction_kernel(dynamics, qd1, qd2, smoothing)
     if point_mass:
         # Joint-space generalized force: τ − f + Z B⁻¹ b, mapped by Jᵀ.
         g1 = tau0 - f1 + z1 * bias1 / b11
@@ -188,46 +254,32 @@ def end_effector_acceleration_kernel(geometry, dynamics, x0, x1, xd0, xd1, tau0,
 
 _end_effector_acceleration_on_floats = float_kernel(end_effector_acceleration_kernel)
 
+
 def joint_motion_kernel(geometry, x0, x1, xd0, xd1, xdd0, xdd1):
-    """Kernel (:mod:`models.compiled`) of :meth:`FiveBar.joint_motion`:
-    ``(q0, q1, q̇0, q̇1, q̈0, q̈1, status)``, ``status`` 0 when the result holds, 1 or 2 when
-    that arm cannot reach ``x``, 3 at a Type 1 singularity (``B_ii = 0``). The working
-    mode's inverse geometry ``q_i = atan2(d_y, d_x) + w_i acos((l1² + r² − l2²)/(2 l1 r))``
-    with ``d = x − A_i1``, ``r = |d|``, then ``q̇ = −B⁻¹A ẋ`` and ``q̈ = −B⁻¹(A ẍ + b)``
-    (eqs. 1, 26). ``geometry``: :attr:`FiveBar.geometry_kernel_constants`."""
-    (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
-     w_b) = geometry
+    """Kernel of :meth:`FiveBar.joint_motion`: ``(q0, q1, q̇0, q̇1, q̈0, q̈1, status)``,
+    ``status`` as :func:`inverse_geometry_kernel`'s, or 3 at a Type 1 singularity
+    (``B_ii = 0``): the inverse geometry, then ``q̇ = −B⁻¹A ẋ`` and ``q̈ = −B⁻¹(A ẍ + b)``
+    (eqs. 1, 26)."""
     zero = 0.0 * x0
-    dx, dy = x0 - a1x, x1 - a1y
-    r = sqrt(dx * dx + dy * dy)
-    if not inner_a < r < outer_a:
-        return zero, zero, zero, zero, zero, zero, 1.0
-    q0 = atan2(dy, dx) + w_a * acos((l1a * l1a + r * r - l2a * l2a) / (2.0 * l1a * r))
-    dx, dy = x0 - a2x, x1 - a2y
-    r = sqrt(dx * dx + dy * dy)
-    if not inner_b < r < outer_b:
-        return zero, zero, zero, zero, zero, zero, 2.0
-    q1 = atan2(dy, dx) + w_b * acos((l1b * l1b + r * r - l2b * l2b) / (2.0 * l1b * r))
+    q0, q1, status = inverse_geometry_kernel(geometry, x0, x1)
+    if status != 0.0:
+        return zero, zero, zero, zero, zero, zero, status
     c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
-    r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
-    r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
-    b11 = -l1a * (r1y * c1 - r1x * s1)
-    b22 = -l1b * (r2y * c2 - r2x * s2)
+    r1x, r1y, r2x, r2y, b11, b22 = arm_geometry_kernel(geometry, x0, x1, c1, s1, c2, s2)
     if b11 == 0.0 or b22 == 0.0:
         return q0, q1, zero, zero, zero, zero, 3.0
     qd0, qd1 = -(r1x * xd0 + r1y * xd1) / b11, -(r2x * xd0 + r2y * xd1) / b22
-    w1x, w1y = xd0 + l1a * qd0 * s1, xd1 - l1a * qd0 * c1
-    w2x, w2y = xd0 + l1b * qd1 * s2, xd1 - l1b * qd1 * c2
-    bias1 = w1x * w1x + w1y * w1y + l1a * qd0 * qd0 * (r1x * c1 + r1y * s1)
-    bias2 = w2x * w2x + w2y * w2y + l1b * qd1 * qd1 * (r2x * c2 + r2y * s2)
+    bias1, bias2 = velocity_bias_kernel(geometry, c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0,
+                                        xd1, qd0, qd1)
     return (q0, q1, qd0, qd1, -(r1x * xdd0 + r1y * xdd1 + bias1) / b11,
             -(r2x * xdd0 + r2y * xdd1 + bias2) / b22, 0.0)
 
 
 _joint_motion_on_floats = float_kernel(joint_motion_kernel)
 
+
 def forward_geometry_kernel(geometry, q0, q1):
-    """Kernel (:mod:`models.compiled`) of :meth:`FiveBar.forward_geometry_scalars`:
+    """Kernel of :meth:`FiveBar.forward_geometry_scalars`:
     ``(x₊0, x₊1, x₋0, x₋1, clamped, status)``, ``status`` 1 when the elbows coincide
     (forward geometry undefined), else 0. The end-effector lies on the two distal circles
     around the elbows ``E_i = A_i1 + l1_i (cos q_i, sin q_i)``, ``d = |E2 − E1|``: at
@@ -252,26 +304,17 @@ def forward_geometry_kernel(geometry, q0, q1):
 
 _forward_geometry_on_floats = float_kernel(forward_geometry_kernel)
 
+
 def det_a_kernel(geometry, x0, x1, q0, q1, from_inverse_geometry):
-    """Kernel (:mod:`models.compiled`) of :meth:`FiveBar.det_A` on floats: ``(det A,
-    status)``, ``status`` 1 or 2 when that arm cannot reach ``x`` (then ``det A`` is not
-    computed), else 0; ``q`` from the working mode's inverse geometry (the operations of
-    :func:`joint_motion_kernel`) when ``from_inverse_geometry``, else ``(q0, q1)``."""
-    (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
-     w_b) = geometry
+    """Kernel of :meth:`FiveBar.det_A` on floats: ``(det A, status)``, ``q`` from
+    :func:`inverse_geometry_kernel` (its ``status``) when ``from_inverse_geometry``, else
+    ``(q0, q1)``."""
     if from_inverse_geometry:
-        dx, dy = x0 - a1x, x1 - a1y
-        r = sqrt(dx * dx + dy * dy)
-        if not inner_a < r < outer_a:
-            return 0.0, 1.0
-        q0 = atan2(dy, dx) + w_a * acos((l1a * l1a + r * r - l2a * l2a) / (2.0 * l1a * r))
-        dx, dy = x0 - a2x, x1 - a2y
-        r = sqrt(dx * dx + dy * dy)
-        if not inner_b < r < outer_b:
-            return 0.0, 2.0
-        q1 = atan2(dy, dx) + w_b * acos((l1b * l1b + r * r - l2b * l2b) / (2.0 * l1b * r))
-    r1x, r1y = x0 - a1x - l1a * cos(q0), x1 - a1y - l1a * sin(q0)
-    r2x, r2y = x0 - a2x - l1b * cos(q1), x1 - a2y - l1b * sin(q1)
+        q0, q1, status = inverse_geometry_kernel(geometry, x0, x1)
+        if status != 0.0:
+            return 0.0, status
+    r1x, r1y, r2x, r2y, _, _ = arm_geometry_kernel(geometry, x0, x1, cos(q0), sin(q0),
+                                                   cos(q1), sin(q1))
     return r1x * r2y - r1y * r2x, 0.0
 
 
@@ -616,44 +659,33 @@ class FiveBar:
         return np.array(self._joint_angles(x, working_mode))
 
     def _joint_angles(self, x, working_mode=None) -> list:
-        """:meth:`inverse_geometry` as a list of two scalars (the per-tick path)."""
+        """:meth:`inverse_geometry` as a list of two scalars (the per-tick path;
+        :func:`inverse_geometry_kernel`)."""
         x0, x1 = unpack2(x)
-        modes = self.working_mode if working_mode is None else working_mode
-        q = []
-        for arm, (ax, ay, l1, l2, inner, outer) in enumerate(self._arm_constants):
-            dx, dy = x0 - ax, x1 - ay
-            r = sqrt(dx * dx + dy * dy)
-            r_value = r if type(r) is float else value_of(r)
-            if not inner < r_value < outer:
-                raise ValueError(
-                    f"point x = ({value_of(x0):.6g}, {value_of(x1):.6g}) m is out of reach "
-                    f"of arm {arm + 1}: its distance {r_value:.6g} m to A{arm + 1}1 lies "
-                    f"outside the open interval ({inner:.6g}, {outer:.6g}) m")
-            cos_elbow = (l1 * l1 + r * r - l2 * l2) / (2.0 * l1 * r)
-            q.append(atan2(dy, dx) + modes[arm] * acos(cos_elbow))
-        return q
+        geometry = self.geometry_kernel_constants
+        if working_mode is not None and tuple(working_mode) != self.working_mode:
+            geometry = (*geometry[:6], float(working_mode[0]), *geometry[7:13],
+                        float(working_mode[1]))
+        q0, q1, status = inverse_geometry_kernel(geometry, x0, x1)
+        if status != 0.0:
+            arm = int(status) - 1
+            ax, ay, _, _, inner, outer = self._arm_constants[arm]
+            r = math.hypot(value_of(x0) - ax, value_of(x1) - ay)
+            raise ValueError(
+                f"point x = ({value_of(x0):.6g}, {value_of(x1):.6g}) m is out of reach "
+                f"of arm {arm + 1}: its distance {r:.6g} m to A{arm + 1}1 lies "
+                f"outside the open interval ({inner:.6g}, {outer:.6g}) m")
+        return [q0, q1]
 
     def _joint_directions(self, x0, x1) -> tuple:
         """``(cos q11, sin q11, cos q21, sin q21)`` of :meth:`inverse_geometry` at ``(x0,
-        x1)`` without its ``atan2`` and ``acos`` (the per-step path of the dynamics, which
-        needs no angle): with ``d = x − A_i1 = r (cos φ, sin φ)`` and the elbow angle
-        ``α = acos(c)``, ``q = φ + w α`` gives ``cos q = (d_x c − w d_y sin α)/r`` and
-        ``sin q = (d_y c + w d_x sin α)/r``, ``sin α = √(1 − c²) ≥ 0``. Same reach check
-        and message as the inverse geometry; scalar-generic."""
-        out = []
-        root = _sqrt if type(x0) is float and type(x1) is float else sqrt
-        for arm, (ax, ay, l1, l2, inner, outer) in enumerate(self._arm_constants):
-            dx, dy = x0 - ax, x1 - ay
-            r_sq = dx * dx + dy * dy
-            r = root(r_sq)
-            r_value = r if type(r) is float else value_of(r)
-            if not inner < r_value < outer:
-                self._joint_angles((x0, x1))  # raises, naming the point and the arm
-            c = (l1 * l1 + r_sq - l2 * l2) / (2.0 * l1 * r)
-            ws = self.working_mode[arm] * root(1.0 - c * c)
-            out.append((dx * c - dy * ws) / r)
-            out.append((dy * c + dx * ws) / r)
-        return tuple(out)
+        x1)`` without its ``atan2`` and ``acos`` (:func:`joint_directions_kernel`). Same
+        reach check and message as the inverse geometry; scalar-generic."""
+        c1, s1, c2, s2, status = joint_directions_kernel(self.geometry_kernel_constants, x0,
+                                                         x1)
+        if status != 0.0:
+            self._joint_angles((x0, x1))  # raises, naming the point and the arm
+        return c1, s1, c2, s2
 
     def forward_geometry_branches(self, q) -> tuple[np.ndarray, np.ndarray, bool]:
         """Both forward-geometry solutions ``(x_plus, x_minus, clamped)``.
@@ -726,22 +758,16 @@ class FiveBar:
         return self._arm_geometry(x0, x1, cos(q0), sin(q0), cos(q1), sin(q1))
 
     def _arm_geometry(self, x0, x1, c1, s1, c2, s2):
-        """:meth:`_arm_vectors` from the cosines and sines of the joint angles."""
-        a1x, a1y, a2x, a2y, l1a, l1b = self._loop_constants
-        r1x, r1y = x0 - a1x - l1a * c1, x1 - a1y - l1a * s1
-        r2x, r2y = x0 - a2x - l1b * c2, x1 - a2y - l1b * s2
-        b11 = -l1a * (r1y * c1 - r1x * s1)
-        b22 = -l1b * (r2y * c2 - r2x * s2)
-        return c1, s1, c2, s2, r1x, r1y, r2x, r2y, b11, b22
+        """:meth:`_arm_vectors` from the cosines and sines of the joint angles
+        (:func:`arm_geometry_kernel`)."""
+        return (c1, s1, c2, s2,
+                *arm_geometry_kernel(self.geometry_kernel_constants, x0, x1, c1, s1, c2, s2))
 
     def _velocity_bias(self, c1, s1, c2, s2, r1x, r1y, r2x, r2y, xd0, xd1, qd0, qd1):
-        """``(b1, b2)`` of eq. (26) from :meth:`_arm_vectors` and the velocities."""
-        l1a, l1b = self.proximal_lengths
-        w1x, w1y = xd0 + l1a * qd0 * s1, xd1 - l1a * qd0 * c1
-        w2x, w2y = xd0 + l1b * qd1 * s2, xd1 - l1b * qd1 * c2
-        b1 = w1x * w1x + w1y * w1y + l1a * qd0 * qd0 * (r1x * c1 + r1y * s1)
-        b2 = w2x * w2x + w2y * w2y + l1b * qd1 * qd1 * (r2x * c2 + r2y * s2)
-        return b1, b2
+        """``(b1, b2)`` of eq. (26) from :meth:`_arm_vectors` and the velocities
+        (:func:`velocity_bias_kernel`)."""
+        return velocity_bias_kernel(self.geometry_kernel_constants, c1, s1, c2, s2, r1x, r1y,
+                                    r2x, r2y, xd0, xd1, qd0, qd1)
 
     def kinematic_matrices(self, x, q) -> tuple[np.ndarray, np.ndarray]:
         """``(A, B)`` of the first-order loop closure ``A ẋ + B q̇ = 0`` (eq. 1)."""
@@ -1008,22 +1034,9 @@ class FiveBar:
 
     def friction_scalars(self, qd0, qd1, smoothing_velocity=None):
         """:meth:`friction_torque` of the joint rates ``qd0, qd1`` as two scalars (the
-        per-tick path of the laws)."""
+        per-tick path of the laws; :func:`friction_kernel`)."""
         v = self.friction_smoothing_velocity if smoothing_velocity is None else smoothing_velocity
-        (c1, c2), (o1, o2) = self.coulomb_friction, self.friction_offsets
-        if v > 0.0:
-            if type(qd0) is float and type(qd1) is float:
-                f1, f2 = c1 * _tanh(qd0 / v) + o1, c2 * _tanh(qd1 / v) + o2
-            else:
-                f1, f2 = c1 * tanh(qd0 / v) + o1, c2 * tanh(qd1 / v) + o2
-        else:
-            s1 = np.sign(value_of(qd0))
-            s2 = np.sign(value_of(qd1))
-            f1, f2 = c1 * s1 + o1 + 0.0 * qd0, c2 * s2 + o2 + 0.0 * qd1
-        if self._has_viscous_friction:
-            v1, v2 = self.viscous_friction
-            return f1 + v1 * qd0, f2 + v2 * qd1
-        return f1, f2
+        return friction_kernel(self.dynamics_kernel_constants, qd0, qd1, float(v))
 
     def lagrangian_terms(self, q, q_dot) -> LagrangianTerms:
         """The (q, x) Lagrangian's terms at joint angles ``q`` and rates ``q̇`` (module
