@@ -99,52 +99,69 @@ _cos, _sin, _tanh, _sqrt = math.cos, math.sin, math.tanh, math.sqrt
 # Scalar arithmetic written once (models.compiled): run as written on AutoDiffXd, compiled
 # on floats. ``geometry`` is FiveBar.geometry_kernel_constants, ``dynamics``
 # FiveBar.dynamics_kernel_constants (their float_* copies on the compiled route).
+def arm_angle_kernel(ax, ay, l1, l2, inner, outer, w, x0, x1):
+    """``(q, reached)`` of one arm (base ``(ax, ay)``, lengths ``l1, l2``, reach
+    ``(inner, outer)``, working mode ``w``): ``q = atan2(d_y, d_x) + w acos((l1² + r² −
+    l2²)/(2 l1 r))`` with ``d = x − A``, ``r = |d|``; ``reached`` False (and ``q`` not
+    computed) when ``r`` is outside ``(inner, outer)``."""
+    dx, dy = x0 - ax, x1 - ay
+    r = sqrt(dx * dx + dy * dy)
+    if not inner < r < outer:
+        return 0.0 * x0, False
+    return atan2(dy, dx) + w * acos((l1 * l1 + r * r - l2 * l2) / (2.0 * l1 * r)), True
+
+
+float_kernel(arm_angle_kernel)
+
+
 def inverse_geometry_kernel(geometry, x0, x1):
-    """``(q0, q1, status)``: the working mode's inverse geometry
-    ``q_i = atan2(d_y, d_x) + w_i acos((l1² + r² − l2²)/(2 l1 r))``, ``d = x − A_i1``,
-    ``r = |d|``; ``status`` 1 or 2 when that arm cannot reach ``x``, else 0."""
+    """``(q0, q1, status)``: the working mode's inverse geometry (:func:`arm_angle_kernel`
+    for each arm); ``status`` 1 or 2 when that arm cannot reach ``x``, else 0."""
     (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
      w_b) = geometry
-    dx, dy = x0 - a1x, x1 - a1y
-    r = sqrt(dx * dx + dy * dy)
-    if not inner_a < r < outer_a:
-        return 0.0 * x0, 0.0 * x0, 1.0
-    q0 = atan2(dy, dx) + w_a * acos((l1a * l1a + r * r - l2a * l2a) / (2.0 * l1a * r))
-    dx, dy = x0 - a2x, x1 - a2y
-    r = sqrt(dx * dx + dy * dy)
-    if not inner_b < r < outer_b:
-        return 0.0 * x0, 0.0 * x0, 2.0
-    q1 = atan2(dy, dx) + w_b * acos((l1b * l1b + r * r - l2b * l2b) / (2.0 * l1b * r))
+    q0, reached = arm_angle_kernel(a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, x0, x1)
+    if not reached:
+        return q0, q0, 1.0
+    q1, reached = arm_angle_kernel(a2x, a2y, l1b, l2b, inner_b, outer_b, w_b, x0, x1)
+    if not reached:
+        return q1, q1, 2.0
     return q0, q1, 0.0
 
 
 float_kernel(inverse_geometry_kernel)
 
 
+def arm_direction_kernel(ax, ay, l1, l2, inner, outer, w, x0, x1):
+    """``(cos q, sin q, reached)`` of one arm's inverse geometry without its angles: with
+    ``d = x − A = r (cos φ, sin φ)``, the elbow's ``c = cos α`` and ``q = φ + w α``,
+    ``cos q = (d_x c − w d_y sin α)/r``, ``sin q = (d_y c + w d_x sin α)/r``,
+    ``sin α = √(1 − c²)``; ``reached`` as in :func:`arm_angle_kernel`."""
+    dx, dy = x0 - ax, x1 - ay
+    r_sq = dx * dx + dy * dy
+    r = sqrt(r_sq)
+    if not inner < r < outer:
+        return 0.0 * x0, 0.0 * x0, False
+    c = (l1 * l1 + r_sq - l2 * l2) / (2.0 * l1 * r)
+    ws = w * sqrt(1.0 - c * c)
+    return (dx * c - dy * ws) / r, (dy * c + dx * ws) / r, True
+
+
+float_kernel(arm_direction_kernel)
+
+
 def joint_directions_kernel(geometry, x0, x1):
     """``(cos q11, sin q11, cos q21, sin q21, status)`` of the inverse geometry without its
-    angles: with ``d = x − A_i1 = r (cos φ, sin φ)``, the elbow's ``c = cos α`` and
-    ``q = φ + w α``, ``cos q = (d_x c − w d_y sin α)/r``, ``sin q = (d_y c + w d_x sin α)/r``,
-    ``sin α = √(1 − c²)``; ``status`` as :func:`inverse_geometry_kernel`'s."""
+    angles (:func:`arm_direction_kernel` for each arm); ``status`` as
+    :func:`inverse_geometry_kernel`'s."""
     (a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, a2x, a2y, l1b, l2b, inner_b, outer_b,
      w_b) = geometry
-    zero = 0.0 * x0
-    dx, dy = x0 - a1x, x1 - a1y
-    r_sq = dx * dx + dy * dy
-    r = sqrt(r_sq)
-    if not inner_a < r < outer_a:
-        return zero, zero, zero, zero, 1.0
-    c = (l1a * l1a + r_sq - l2a * l2a) / (2.0 * l1a * r)
-    ws = w_a * sqrt(1.0 - c * c)
-    c1, s1 = (dx * c - dy * ws) / r, (dy * c + dx * ws) / r
-    dx, dy = x0 - a2x, x1 - a2y
-    r_sq = dx * dx + dy * dy
-    r = sqrt(r_sq)
-    if not inner_b < r < outer_b:
-        return zero, zero, zero, zero, 2.0
-    c = (l1b * l1b + r_sq - l2b * l2b) / (2.0 * l1b * r)
-    ws = w_b * sqrt(1.0 - c * c)
-    return c1, s1, (dx * c - dy * ws) / r, (dy * c + dx * ws) / r, 0.0
+    c1, s1, reached = arm_direction_kernel(a1x, a1y, l1a, l2a, inner_a, outer_a, w_a, x0, x1)
+    if not reached:
+        return c1, c1, c1, c1, 1.0
+    c2, s2, reached = arm_direction_kernel(a2x, a2y, l1b, l2b, inner_b, outer_b, w_b, x0, x1)
+    if not reached:
+        return c2, c2, c2, c2, 2.0
+    return c1, s1, c2, s2, 0.0
 
 
 float_kernel(joint_directions_kernel)
