@@ -92,7 +92,7 @@ from models.scalar import (
     value_of,
 )
 
-_cos, _sin, _tanh, _sqrt = math.cos, math.sin, math.tanh, math.sqrt
+_cos, _sin = math.cos, math.sin
 
 
 # ------------------------------------------------------------------- per-tick kernels
@@ -484,7 +484,6 @@ class FiveBar:
                 f"{reach[0]:.4g} + {reach[1]:.4g} m")
         # Constants of the per-tick paths, unpacked once (plain attributes, not fields).
         (l1a, l1b), (l2a, l2b) = self.proximal_lengths, self.distal_lengths
-        setattr_(self, "_loop_constants", (a1x, a1y, a2x, a2y, l1a, l1b))
         setattr_(self, "_arm_constants", tuple(
             (ax, ay, l1, l2, *self.reach_limits(arm))
             for arm, ((ax, ay), l1, l2) in enumerate(zip(rows, (l1a, l1b), (l2a, l2b),
