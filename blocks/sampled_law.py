@@ -35,6 +35,19 @@ def check_period(period) -> float:
     return value
 
 
+def next_sample_time(time: float, period: float) -> float:
+    """The first sample instant ``k·period`` after ``time`` [s], computed as Drake computes
+    the next time of a periodic event of offset 0 (``LeafSystem``'s ``GetNextSampleTime``):
+    ``k = ⌈time/period⌉``, one more if ``k·period ≤ time``. A block that prepares at one
+    sample the value another block reads at the next gets exactly the instant at which the
+    Simulator will stop (not ``time + period``, which differs by round-off)."""
+    k = math.ceil(time / period)
+    sample = 0.0 + k * period
+    if sample <= time:
+        sample = 0.0 + (k + 1) * period
+    return sample
+
+
 def check_torque_limit(torque_limit) -> float | None:
     """``torque_limit`` [N·m] as a float (``None``: no saturation), refused unless > 0."""
     if torque_limit is not None and not float(torque_limit) > 0.0:

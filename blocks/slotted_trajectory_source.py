@@ -78,6 +78,14 @@ def SlottedFiveBarTrajectorySource_(T):
                 self._last_time = t
             return self._last_values
 
+        def desired_state_at(self, time: float) -> list:
+            """``[q_d; q̇_d]`` of the active joints at ``time`` [s] (what a monitor compares
+            the robot with, as :meth:`FiveBarTrajectorySource.desired_state_at`)."""
+            if time != self._last_time:
+                r = self.trajectory.reference(time)
+                return [*r.q.tolist(), *r.q_dot.tolist()]
+            return self._last_values[0].tolist()
+
     return Impl
 
 

@@ -147,7 +147,8 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
     source = closed_loop.subsystem("trajectory_source")
     controller = closed_loop.subsystem("controller")
     joint_port = plant.GetOutputPort("joint_state")
-    desired_port = source.GetOutputPort("desired_state")
+    # The plan's q_d at the step's time (a sampled source's port holds the next sample's).
+    desired_state_at = source.desired_state_at
     demand_port = controller.GetOutputPort("demanded_actuation")
     max_error, max_torque = simulation.max_joint_error_rad, simulation.max_torque_Nm
     steps = [0]
@@ -160,7 +161,7 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
         found = contexts.get(key)
         if found is None or found[0] is not root_context:
             found = (root_context, *(system.GetMyContextFromRoot(root_context)
-                                     for system in (controller, plant, source)))
+                                     for system in (controller, plant)))
             contexts.clear()
             contexts[key] = found
         return found[1:]
@@ -170,7 +171,7 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
             reason = stop_requested()
             if reason:
                 return EventStatus.Failed(None, reason)
-        controller_context, plant_context, source_context = subcontexts(root_context)
+        controller_context, plant_context = subcontexts(root_context)
         demand0, demand1 = demand_port.Eval(controller_context).tolist()
         peak = max(abs(demand0), abs(demand1))
         if not peak <= max_torque:
@@ -182,7 +183,7 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
         if steps[0] % MONITOR_TRACKING_EVERY:  # the tracking check evaluates the references
             return EventStatus.Succeeded()
         q = joint_port.Eval(plant_context).tolist()
-        q_d = desired_port.Eval(source_context).tolist()
+        q_d = desired_state_at(root_context.get_time())
         error = max(abs(wrap_angle(q_d[0] - q[0])), abs(wrap_angle(q_d[1] - q[1])))
         if not error <= max_error:
             return EventStatus.Failed(None, f"joint tracking error {error:.3g} rad exceeds "

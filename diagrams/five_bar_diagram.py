@@ -46,9 +46,13 @@ def loop_signals(plant_name: str, diagnostics=("sigma", "sigma_s")) -> dict:
     }
 
 
-#: Signals of the log computed after the run from the logged ones (:func:`derived_signals`)
-#: rather than evaluated at every tick only to be logged; the blocks keep their ports.
-DERIVED_SIGNALS = ("assembly_mode", "planned_assembly_mode")
+#: Signals of the log computed after the run from the logged ones and the plan
+#: (:func:`derived_signals`) rather than evaluated at every tick only to be logged; the
+#: blocks keep their ports. The references are functions of time: the sampled trajectory
+#: source holds, once a sample's updates are done, the next sample's references, so its
+#: ports are not what a logger sampling after those updates should record.
+DERIVED_SIGNALS = ("assembly_mode", "planned_assembly_mode", "desired_state",
+                   "desired_acceleration", "desired_end_effector_state")
 
 #: Logged signals of the five-bar's loop: name → (subsystem, output port); those of the
 #: crossing validator and supervisor only when they are in the loop.
@@ -123,7 +127,8 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
     start = trajectory.position(0.0)
     builder = DiagramBuilder()
     source = builder.AddNamedSystem("trajectory_source",
-                                    FiveBarTrajectorySource(trajectory=trajectory))
+                                    FiveBarTrajectorySource(trajectory=trajectory,
+                                                            period=period))
     visualize = meshcat is not None or scenario.visualization.meshcat
     plant = builder.AddNamedSystem(PLANT_NAME, plant if plant is not None
                                    else _make_plant(setup, start, scene_graph=visualize))
@@ -172,7 +177,9 @@ def derived_signals(setup: ScenarioSetup) -> dict:
     """The :data:`DERIVED_SIGNALS` as functions of the log (see
     :attr:`diagrams.closed_loop.ClosedLoop.derived_signals`), the same values the ports
     give: the plant's ``assembly_mode`` ``sign det A`` of the logged end-effector and
-    joint state, the source's ``planned_assembly_mode`` the plan's at the sample times."""
+    joint state, the source's ``planned_assembly_mode`` and references the plan's at the
+    sample times (:meth:`CrossingTrajectory.reference_table`, the function of time the
+    source's ports sample)."""
     robot, trajectory = setup.robot, setup.trajectory
 
     def assembly_mode(log):
@@ -183,7 +190,18 @@ def derived_signals(setup: ScenarioSetup) -> dict:
         return np.array([float(trajectory.assembly_mode(t))
                          for t in log["t"].tolist()]).reshape(-1, 1)
 
-    return {"assembly_mode": assembly_mode, "planned_assembly_mode": planned_assembly_mode}
+    def references(rows):
+        def derive(log):
+            if not len(log["t"]):
+                return np.zeros((0, 2 * (rows.stop - rows.start)))
+            return np.array([trajectory.reference_table(t)[rows].reshape(-1)
+                             for t in log["t"].tolist()])
+        return derive
+
+    return {"assembly_mode": assembly_mode, "planned_assembly_mode": planned_assembly_mode,
+            "desired_state": references(slice(3, 5)),
+            "desired_acceleration": references(slice(5, 6)),
+            "desired_end_effector_state": references(slice(0, 2))}
 
 
 def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controller):

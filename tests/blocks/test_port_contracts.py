@@ -61,6 +61,8 @@ def _declared(system):
 BLOCKS = {
     "plant": lambda: FiveBarPlant(robot=ROBOT),
     "source": lambda: FiveBarTrajectorySource(trajectory=paper_trajectory(ROBOT)),
+    "source_sampled": lambda: FiveBarTrajectorySource(trajectory=paper_trajectory(ROBOT),
+                                                      period=0.001),
     "encoder_ideal": lambda: JointEncoder(period=0.001),
     "encoder_quantized": lambda: JointEncoder(period=0.001, counts_per_revolution=2**17),
     "encoder_delayed": lambda: JointEncoder(period=0.001, delay_samples=2),

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+from pydrake.systems.primitives import LogVectorOutput, TrajectorySource, ZeroOrderHold
 from pydrake.trajectories import PiecewisePolynomial
 
 from blocks.joint_encoder import JointEncoder
@@ -35,6 +35,62 @@ def test_trajectory_source_outputs_equal_the_plan(t):
     mode = source.GetOutputPort("planned_assembly_mode").Eval(context)[0]
     flips = sum(tc <= t for tc in TRAJECTORY.crossing_times)
     assert mode == TRAJECTORY.initial_assembly_mode * (-1) ** flips
+
+
+def _held_references(period, source_period, port, duration=0.8):
+    """``port`` of a source (``source_period``) read by Drake's ZeroOrderHold at
+    ``period``: what a sampled consumer sees; returns (times, values)."""
+    builder = DiagramBuilder()
+    source = builder.AddNamedSystem("trajectory_source", FiveBarTrajectorySource(
+        trajectory=TRAJECTORY, period=source_period))
+    size = source.GetOutputPort(port).size()
+    hold = builder.AddNamedSystem("hold", ZeroOrderHold(period, size))
+    builder.Connect(source.GetOutputPort(port), hold.get_input_port())
+    logger = LogVectorOutput(hold.get_output_port(), builder, period)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(duration)
+    log = logger.FindLog(simulator.get_context())
+    return log.sample_times(), log.data().T
+
+
+@pytest.mark.parametrize("port", ["desired_state", "desired_acceleration",
+                                  "desired_end_effector_state",
+                                  "desired_end_effector_acceleration"])
+@pytest.mark.parametrize("period", [0.001, 0.0007])
+def test_sampled_source_gives_a_sampled_reader_the_continuous_references(port, period):
+    # Two routes: the continuous source (a function of time) and the sampled one (state
+    # prepared one sample ahead), each read by Drake's own ZeroOrderHold at its samples.
+    # They must agree bit for bit, through both crossings and past round-off in k·T.
+    times, continuous = _held_references(period, 0.0, port)
+    sampled_times, sampled = _held_references(period, period, port)
+    np.testing.assert_array_equal(sampled_times, times)
+    np.testing.assert_array_equal(sampled, continuous)
+    assert np.ptp(continuous, axis=0).max() > 0.0  # the references do move
+
+
+def test_sampled_source_holds_the_coming_sample_between_samples():
+    period = 0.001
+    source = FiveBarTrajectorySource(trajectory=TRAJECTORY, period=period)
+    simulator = Simulator(source)
+    simulator.AdvanceTo(0.3005)  # after the update at 0.300: holds the reference of 0.301
+    context = simulator.get_context()
+    q, q_dot, _ = TRAJECTORY.joint(0.301)
+    np.testing.assert_array_equal(source.GetOutputPort("desired_state").Eval(context),
+                                  np.concatenate([q, q_dot]))
+    assert source.desired_state_at(0.3005) == TRAJECTORY.reference_table(0.3005)[3:5] \
+        .reshape(4).tolist()
+    # The default (before initialization) is the reference at t = 0.
+    default = source.CreateDefaultContext()
+    q0, q0_dot, q0_ddot = TRAJECTORY.joint(0.0)
+    np.testing.assert_array_equal(source.GetOutputPort("desired_state").Eval(default),
+                                  np.concatenate([q0, q0_dot]))
+    np.testing.assert_array_equal(source.GetOutputPort("desired_acceleration").Eval(default),
+                                  q0_ddot)
+
+
+def test_sampled_source_is_refused_a_bad_period():
+    with pytest.raises(ValueError, match="period must be ≥ 0 s"):
+        FiveBarTrajectorySource(trajectory=TRAJECTORY, period=-0.001)
 
 
 def _ramp_encoder_log(counts, delay, period=0.001, rate=(0.37, -0.21)):
