@@ -43,7 +43,10 @@ def JointEncoder_(T):
 
         Discrete state: the last ``d + 1`` samples ``[q; q̇]``, newest first. Its default
         is ``initial_joint_state`` (the robot's start; other blocks' initialization events
-        read it before this block's own initialization refills it from the input).
+        read it before this block's own initialization refills it from the input). With
+        ``d ≥ 1`` the output depends on those samples only: a second state group holds it,
+        computed when the samples shift, and ``measured_joint_state`` is that group (a
+        state output port, read without a Python call).
         """
 
         def _construct(self, *, period: float = 0.001, counts_per_revolution: int = 0,
@@ -94,15 +97,18 @@ def JointEncoder_(T):
             initial = np.concatenate([quantize_angles(true_initial[:n],
                                                       self.counts_per_revolution),
                                       true_initial[n:]])
-            self._buffer = self.DeclareDiscreteState(
-                BasicVector_[T](np.tile(initial, self.delay_samples + 1)))
+            buffer = np.tile(initial, self.delay_samples + 1)
+            self._buffer = self.DeclareDiscreteState(BasicVector_[T](buffer))
             self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._shift)
             self.DeclareInitializationDiscreteUpdateEvent(self._fill)
-            tickets = {self.xd_ticket()}
-            if self.delay_samples == 0:
-                tickets.add(self.all_input_ports_ticket())
+            if self.delay_samples > 0:
+                self._held = self.DeclareDiscreteState(
+                    BasicVector_[T](np.array(self._measurement(buffer.tolist()))))
+                self.DeclareStateOutputPort("measured_joint_state", self._held)
+                return
             self.DeclareVectorOutputPort("measured_joint_state", 2 * n, self._calc_measured,
-                                         prerequisites_of_calc=tickets)
+                                         prerequisites_of_calc={
+                                             self.xd_ticket(), self.all_input_ports_ticket()})
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, period=other.period,
@@ -124,25 +130,38 @@ def JointEncoder_(T):
             return angles + sample[n:]
 
         def _fill(self, context, discrete_state):
-            discrete_state.set_value(np.tile(self._sample(context), self.delay_samples + 1))
+            self._store(discrete_state, self._sample(context) * (self.delay_samples + 1))
 
         def _shift(self, context, discrete_state):
             buffer = context.get_discrete_state(self._buffer).CopyToVector().tolist()
-            width = 2 * self.num_joints
-            discrete_state.set_value(np.array(self._sample(context) + buffer[:-width]))
+            self._store(discrete_state, self._sample(context) + buffer[:-2 * self.num_joints])
 
-        def _calc_measured(self, context, output):
-            buffer = context.get_discrete_state(self._buffer).CopyToVector().tolist()
+        def _store(self, discrete_state, buffer: list):
+            """The samples ``buffer`` (newest first) and, with a delay, the output they give."""
+            discrete_state.set_value(self._buffer, np.array(buffer))
+            if self.delay_samples > 0:
+                discrete_state.set_value(self._held, np.array(self._measurement(buffer)))
+
+        def _measurement(self, buffer: list, newest: list | None = None) -> list:
+            """``[q; q̇]`` measured from the samples ``buffer`` (newest first): the sample of
+            ``d`` periods ago (``newest``, the current one, when ``d = 0``) and its
+            velocity (the backward difference with the sample before it when quantized)."""
             d, n = self.delay_samples, self.num_joints
             width = 2 * n
-            newest = self._sample(context) if d == 0 else buffer[width * (d - 1):width * d]
+            if newest is None:
+                newest = buffer[width * (d - 1):width * d]
             previous = buffer[width * d:width * (d + 1)]
             if self.counts_per_revolution > 0:
                 velocity = [(a - b) / self.period for a, b in zip(newest[:n], previous[:n],
                                                                   strict=True)]
             else:
                 velocity = newest[n:]
-            output.SetFromVector(np.array(newest[:n] + velocity))
+            return newest[:n] + velocity
+
+        def _calc_measured(self, context, output):
+            """``d = 0``: the current sample, with the previous one for the velocity."""
+            buffer = context.get_discrete_state(self._buffer).CopyToVector().tolist()
+            output.SetFromVector(np.array(self._measurement(buffer, self._sample(context))))
 
     return Impl
 
