@@ -11,8 +11,7 @@ from blocks.scalar_types import SCALAR_TYPES
 from models.control.generic import check_threshold
 from models.estimation.forward_geometry import (
     KERNEL_VELOCITY_SOURCES,
-    end_effector_velocity_estimate,
-    select_branch,
+    end_effector_estimate,
 )
 from models.mechanisms.five_bar import FiveBar
 from models.scalar import value_of
@@ -154,12 +153,10 @@ def FiveBarStateEstimator_(T):
                     prediction = (memory[0] + elapsed * memory[2], memory[1] + elapsed * memory[3])
             elif prediction is None:
                 prediction = desired[:2]
-            q, q_dot = measured[:2], measured[2:]
-            x, mode, _, separation = select_branch(self.robot, q, prediction)
-            x_dot, _ = end_effector_velocity_estimate(self.robot, x, q, q_dot, kernel_reference,
-                                                      self.epsilon)
-            return np.array([x[0], x[1], x_dot[0], x_dot[1], float(mode) + 0.0 * x[0],
-                             separation + 0.0 * x[0]])
+            x0, x1, x_dot0, x_dot1, mode, separation = end_effector_estimate(
+                self.robot, measured[:2], measured[2:], prediction, kernel_reference,
+                self.epsilon)
+            return np.array([x0, x1, x_dot0, x_dot1, mode + 0.0 * x0, separation + 0.0 * x0])
 
         def _initialize(self, context, discrete_state):
             measured = self._measured.Eval(context)

@@ -29,8 +29,8 @@ import numpy as np
 
 from models.compiled import all_floats, float_kernel
 from models.control.generic import proximity_blend_kernel
-from models.mechanisms.five_bar import FiveBar, arm_geometry_kernel
-from models.scalar import cos, sin, svd_2x2_kernel, unpack2, value_of
+from models.mechanisms.five_bar import FiveBar, arm_geometry_kernel, forward_geometry_kernel
+from models.scalar import cos, sin, sqrt, svd_2x2_kernel, unpack2, value_of
 
 #: Where the velocity component along ``ker A`` comes from near the locus: ``held`` (the
 #: previous estimate's) or ``desired`` (the reference's, paper §3.4).
@@ -53,24 +53,54 @@ class BranchChoice(NamedTuple):
     separation: float
 
 
-def select_branch(robot: FiveBar, q, prediction) -> BranchChoice:
-    """The forward-geometry solution nearest ``prediction``."""
-    q0, q1 = unpack2(q)
-    xp0, xp1, xm0, xm1, clamped = robot.forward_geometry_scalars(q0, q1)
-    p0, p1 = value_of(prediction[0]), value_of(prediction[1])
-    if clamped:
-        # Both branches are the same point: the side of the elbows' line the prediction is
-        # on decides (sign of det A at the prediction), not a tie-break towards +1.
-        (e1x, e1y), (e2x, e2y) = (
-            [value_of(v) for v in row] for row in robot.elbows((q0, q1)))
+def branch_choice_kernel(geometry, q0, q1, p0, p1):
+    """Kernel (:mod:`models.compiled`) of :func:`select_branch`: ``(x0, x1, mode, clamped,
+    separation, status)`` of the forward-geometry solution nearest the prediction ``p``
+    (``status`` the forward geometry's: 1 where the elbows coincide). Clamped (the distal
+    circles miss each other, both branches the tangent point): the side of the elbows'
+    line the prediction is on decides (sign of det A at the prediction), not a tie-break
+    towards +1. ``geometry``: the robot's
+    :attr:`~models.mechanisms.five_bar.FiveBar.geometry_kernel_constants`."""
+    xp0, xp1, xm0, xm1, clamped, status = forward_geometry_kernel(geometry, q0, q1)
+    if status != 0.0:
+        return xp0, xp1, 0.0, clamped, 0.0, status
+    if clamped == 1.0:
+        (a1x, a1y, l1a, _, _, _, _, a2x, a2y, l1b, _, _, _, _) = geometry
+        e1x, e1y = a1x + l1a * cos(q0), a1y + l1a * sin(q0)
+        e2x, e2y = a2x + l1b * cos(q1), a2y + l1b * sin(q1)
         side = (e2x - e1x) * (p1 - e1y) - (e2y - e1y) * (p0 - e1x)
-        return BranchChoice(np.array([xp0, xp1]), 1 if side >= 0.0 else -1, True, 0.0)
-    separation = math.hypot(value_of(xp0) - value_of(xm0), value_of(xp1) - value_of(xm1))
-    d_plus = (value_of(xp0) - p0) ** 2 + (value_of(xp1) - p1) ** 2
-    d_minus = (value_of(xm0) - p0) ** 2 + (value_of(xm1) - p1) ** 2
+        return xp0, xp1, 1.0 if side >= 0.0 else -1.0, 1.0, 0.0 * side, 0.0
+    dx, dy = xp0 - xm0, xp1 - xm1
+    separation = sqrt(dx * dx + dy * dy)
+    d_plus = (xp0 - p0) ** 2 + (xp1 - p1) ** 2
+    d_minus = (xm0 - p0) ** 2 + (xm1 - p1) ** 2
     if d_plus <= d_minus:
-        return BranchChoice(np.array([xp0, xp1]), 1, False, separation)
-    return BranchChoice(np.array([xm0, xm1]), -1, False, separation)
+        return xp0, xp1, 1.0, 0.0, separation, 0.0
+    return xm0, xm1, -1.0, 0.0, separation, 0.0
+
+
+_branch_choice_on_floats = float_kernel(branch_choice_kernel)
+
+
+def _coincident_elbows(q0, q1):
+    return ValueError(f"coincident elbows at q = ({value_of(q0)}, {value_of(q1)}): "
+                      "forward geometry undefined")
+
+
+def select_branch(robot: FiveBar, q, prediction) -> BranchChoice:
+    """The forward-geometry solution nearest ``prediction`` (one kernel,
+    :func:`branch_choice_kernel`: compiled on Python floats, as written on AutoDiffXd;
+    the prediction enters by its value)."""
+    q0, q1 = unpack2(q)
+    p0, p1 = value_of(prediction[0]), value_of(prediction[1])
+    if all_floats((q0, q1)):
+        kernel, geometry = _branch_choice_on_floats, robot.float_geometry_constants
+    else:
+        kernel, geometry = branch_choice_kernel, robot.geometry_kernel_constants
+    x0, x1, mode, clamped, separation, status = kernel(geometry, q0, q1, p0, p1)
+    if status != 0.0:
+        raise _coincident_elbows(q0, q1)
+    return BranchChoice(np.array([x0, x1]), int(mode), clamped == 1.0, value_of(separation))
 
 
 def velocity_estimate_kernel(geometry, x0, x1, q0, q1, qd0, qd1, reference0, reference1,
@@ -97,6 +127,40 @@ def velocity_estimate_kernel(geometry, x0, x1, q0, q1, qd0, qd1, reference0, ref
 
 
 _velocity_estimate_on_floats = float_kernel(velocity_estimate_kernel)
+
+
+def end_effector_estimate_kernel(geometry, q0, q1, qd0, qd1, p0, p1, reference0, reference1,
+                                 epsilon):
+    """Kernel (:mod:`models.compiled`) of :func:`end_effector_estimate`: ``(x0, x1, ẋ0,
+    ẋ1, mode, separation, status)``, :func:`branch_choice_kernel` then
+    :func:`velocity_estimate_kernel` at the chosen point."""
+    x0, x1, mode, _, separation, status = branch_choice_kernel(geometry, q0, q1, p0, p1)
+    if status != 0.0:
+        return x0, x1, 0.0, 0.0, mode, separation, status
+    x_dot0, x_dot1, _ = velocity_estimate_kernel(geometry, x0, x1, q0, q1, qd0, qd1,
+                                                 reference0, reference1, epsilon)
+    return x0, x1, x_dot0, x_dot1, mode, separation, 0.0
+
+
+_end_effector_estimate_on_floats = float_kernel(end_effector_estimate_kernel)
+
+
+def end_effector_estimate(robot: FiveBar, q, q_dot, prediction, x_dot_reference,
+                          epsilon: float) -> tuple:
+    """``(x0, x1, ẋ0, ẋ1, mode, separation)``: :func:`select_branch` at ``prediction``
+    then :func:`end_effector_velocity_estimate` at the chosen point, in one kernel
+    (:func:`end_effector_estimate_kernel`; the estimator's per-tick call). ``mode`` is
+    ±1.0, ``separation`` [m] as in :class:`BranchChoice`."""
+    scalars = (*unpack2(q), *unpack2(q_dot), value_of(prediction[0]),
+               value_of(prediction[1]), *unpack2(x_dot_reference))
+    if all_floats(scalars):
+        kernel, geometry = _end_effector_estimate_on_floats, robot.float_geometry_constants
+    else:
+        kernel, geometry = end_effector_estimate_kernel, robot.geometry_kernel_constants
+    *estimate, status = kernel(geometry, *scalars, float(epsilon))
+    if status != 0.0:
+        raise _coincident_elbows(scalars[0], scalars[1])
+    return tuple(estimate)
 
 
 def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_reference,

@@ -18,7 +18,11 @@ from diagrams.simulation import simulate
 from models.compiled import COMPILED, float_kernel
 from models.config.scenario import ScenarioError, load_scenario
 from models.control.computed_torque import CONTROLLER_KINDS, five_bar_torque
-from models.estimation.forward_geometry import end_effector_velocity_estimate
+from models.estimation.forward_geometry import (
+    end_effector_estimate,
+    end_effector_velocity_estimate,
+    select_branch,
+)
 from models.mechanisms.five_bar import FiveBar, end_effector_acceleration_kernel
 from models.scalar import value_of
 
@@ -130,6 +134,20 @@ def test_estimator_kernels_on_floats_and_autodiff_agree(name):
             scale = max(1.0, float(np.max(np.abs(floats))))
             np.testing.assert_allclose([value_of(v) for v in autodiff], floats, rtol=0.0,
                                        atol=1e-12 * scale)
+            # The estimator's fused kernel: the two calls it stands for, bit for bit on
+            # floats, and its AutoDiffXd route, from a prediction on either side.
+            for prediction in (x, x + rng.normal(scale=0.05, size=2)):
+                choice = select_branch(robot, q, prediction)
+                fused = end_effector_estimate(robot, q, q_dot, prediction, reference, epsilon)
+                velocity, _ = end_effector_velocity_estimate(robot, choice.position, q, q_dot,
+                                                             reference, epsilon)
+                assert fused == (*choice.position.tolist(), *velocity.tolist(),
+                                 float(choice.assembly_mode), choice.separation)
+                generic = end_effector_estimate(
+                    robot, *(np.array([AutoDiffXd(v) for v in vector])
+                             for vector in (q, q_dot)), prediction, reference, epsilon)
+                np.testing.assert_allclose([value_of(v) for v in generic], fused, rtol=0.0,
+                                           atol=1e-12 * scale)
 
 
 @pytest.mark.parametrize("kind", CONTROLLER_KINDS)
@@ -192,6 +210,18 @@ def test_derived_signals_equal_the_ports_they_replace(paper_run):
     np.testing.assert_array_equal(log["assembly_mode"][:, 0], [m for m, _ in modes])
     np.testing.assert_array_equal(log["planned_assembly_mode"][:, 0], [p for _, p in modes])
     assert set(np.unique(log["assembly_mode"])) == {-1.0, 1.0}  # it crossed
+    # The references: the loop's source is sampled (its ports hold the coming sample
+    # once a sample's updates are done); the log has the plan's at each sample time,
+    # what a continuous source's ports give there.
+    assert source.period == setup.period > 0.0
+    continuous = type(source)(trajectory=setup.trajectory)
+    continuous_context = continuous.CreateDefaultContext()
+    for name in ("desired_state", "desired_acceleration", "desired_end_effector_state"):
+        values = []
+        for t in log["t"]:
+            continuous_context.SetTime(t)
+            values.append(continuous.GetOutputPort(name).Eval(continuous_context))
+        np.testing.assert_array_equal(log[name], values, err_msg=name)
 
 
 def test_an_ideal_encoder_is_wired_around_and_logs_the_joint_state(paper_run):
