@@ -251,7 +251,9 @@ def bench_simulation(repeats: int = 5, campaign_runs: int = 12) -> dict:
 BLOCK_CALLBACKS = (
     ("plant: derivatives", "blocks.five_bar_plant", "FiveBarPlant", "DoCalcTimeDerivatives"),
     ("plant: joint_state", "blocks.five_bar_plant", "FiveBarPlant", "_calc_joint_state"),
-    ("trajectory source", "blocks.trajectory_source", "FiveBarTrajectorySource", "_values"),
+    ("trajectory source", "blocks.trajectory_source", "FiveBarTrajectorySource", "_prepare"),
+    ("encoder: sample shift", "blocks.joint_encoder", "JointEncoder", "_shift"),
+    ("encoder: measurement", "blocks.joint_encoder", "JointEncoder", "_calc_measured"),
     ("state estimator: estimate", "blocks.state_estimator", "FiveBarStateEstimator",
      "_estimate"),
     ("state estimator: memory", "blocks.state_estimator", "FiveBarStateEstimator",

@@ -190,12 +190,16 @@ def derived_signals(setup: ScenarioSetup) -> dict:
         return np.array([float(trajectory.assembly_mode(t))
                          for t in log["t"].tolist()]).reshape(-1, 1)
 
+    tables = {}
+
     def references(rows):
         def derive(log):
-            if not len(log["t"]):
-                return np.zeros((0, 2 * (rows.stop - rows.start)))
-            return np.array([trajectory.reference_table(t)[rows].reshape(-1)
-                             for t in log["t"].tolist()])
+            t = log["t"]
+            if tables.get("t") is not t:  # one pass over the plan for the three signals
+                tables["t"] = t
+                tables["rows"] = np.array([trajectory.reference_table(v)
+                                           for v in t.tolist()]).reshape(-1, 6, 2)
+            return tables["rows"][:, rows].reshape(len(t), 2 * (rows.stop - rows.start))
         return derive
 
     return {"assembly_mode": assembly_mode, "planned_assembly_mode": planned_assembly_mode,
