@@ -2,7 +2,7 @@
 formula of :mod:`models.control.thresholds` instead of trial.
 
     python -m diagrams.thresholds [--scenario FILE.yaml] [--set KEY=VALUE ...]
-                                  [--kind robust|robust_tracking]
+                                  [--kind robust|robust_tracking] [--coast-kernel]
 
 Prints JSON: ``{"epsilon": {"min", "max", "recommended", "empty"}, "epsilon_s": {...},
 "kind", the budget terms, "crossings": [...]}`` for the five-bar, or ``{"epsilon_p",
@@ -31,6 +31,8 @@ def main(argv=None) -> int:
                         help="override one key (repeatable)")
     parser.add_argument("--kind", choices=("robust", "robust_tracking"), default=None,
                         help="the law to select for (default: the scenario's)")
+    parser.add_argument("--coast-kernel", action="store_true",
+                        help="five-bar: add (C), the kernel error coasting through the band")
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario_file(args.scenario, overrides=args.set)
@@ -41,7 +43,7 @@ def main(argv=None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     if setup.mechanism == "five_bar":
-        result = select_thresholds(setup)
+        result = select_thresholds(setup, coast_kernel=args.coast_kernel)
     else:
         result = lpjts_thresholds(setup)
     print(json.dumps(result, indent=2))

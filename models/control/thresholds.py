@@ -80,6 +80,37 @@ component along ``u2ᵀB`` (the one the feedback does not correct) adds to (U) a
 side of the band. Negligible for ``robust_tracking`` (share projection), a few mrad for
 the paper's law.
 
+(C) **The kernel error coasting through the band** (opt-in, ``coast_kernel``; measured
+too conservative to be the default, see below). The first-order loop closure ties the
+joints' error along the unit kernel row ``k̂ = u2ᵀB/|u2ᵀB|`` to the platform's error
+``P`` along ``v2``: ``k̂·δq = −e2 v2ᵀδx/|u2ᵀB|``, so with ``e2`` passing linearly through
+0 at the crossing (``e2 ∝ ṡ τ``, ``τ = t − t_s``) ``e_k = ṡ τ P``. Inside the window the
+platform's motion along ``v2`` is neither actuated (``J_T2ᵀ`` loses rank) nor fed back
+(``σ σ_s = 0``): ``P̈ = 0``, and ``ë_k = 2ṡṖ`` is a constant acceleration set by the state
+at the band's entry — a double integrator, not the closed loop (U) assumes. In the band
+the law's kernel feedback is scaled by ``g = σ σ_s``:
+
+    ``ë_k = (1 − g) (2ė_k/τ − 2e_k/τ²) − g (Kd ė_k + Kp e_k)``            (C)
+
+(``g = 1`` the outer loop, ``g = 0`` the coasting platform), integrated from the entry
+``τ_in = −2ε/ṙ`` (:func:`kernel_transition`) for each parameter's response of (U) and
+replacing its kernel component inside ``|τ| ≤ 2ε/ṙ`` (:func:`coasted_kernel_error`).
+Closed forms: with ``g = 0`` throughout, ``e_k(τ) = (τ/τ_in)(e_in + (ė_in − e_in/τ_in)
+(τ − τ_in))``; at the symmetric exit ``e_k = −3 e_in + 2 τ_in ė_in`` and
+``ė_k = 4 e_in/τ_in − 3 ė_in``. Measured: on the worst draw of ``epsilon_sweep`` at
+``ε = 0.065`` (draw 0, second crossing) the joints' error along ``k̂`` does grow at a
+constant 8.7-10.8 rad/s² through the window (from 0.11 to 0.51 rad/s; 3.29 N·m at
+``1/κ = 0.123``), with the nominal model and the same delay it does not (0.5 mrad), and
+``robust_tracking`` without adaptation and delay prediction shows the same growth: the
+mechanism is the unadapted model error's state at the band's entry coasting, not the
+projection. But (C) started from that draw's measured entry state overshoots the
+measured exit by about 1.5×, and from (U)'s worst-case entry it puts ``ε_min`` at 0.109
+(paper) and 0.083 (second trajectory) for the paper's law — inside the swept success
+ranges ([0.075, 0.2] and [0.075, 0.15]) but covering 25 % and 52 % of them — and raises
+``robust_tracking``'s to 0.062 and 0.054 (coverage 54 % and 48 %). Evaluating the kernel
+part coherently (each parameter's ``e_k`` and ``ė_k`` together, the zonotope of their
+signs) instead of per joint made it worse (0.126, 0.094).
+
 **Upper end — the error of the kernel-free model over the window it opens (T2).** On
 the plan (``u = q̈_d``, no feedback) the law with threshold ``ε`` differs from ``τ*`` only
 inside ``r < 2ε``; the window is wide enough to err when the error (W) reaches the error
@@ -172,6 +203,9 @@ class LoopSpecification:
     adaptation_gain: float = 0.0
     error_filter: float | None = None
     learning_margin: float | None = None
+    #: Apply (C), the kernel error coasting through the band (off by default: measured
+    #: too conservative, see the module docstring).
+    coast_kernel: bool = False
 
     @property
     def natural_frequency(self) -> float:
@@ -402,6 +436,73 @@ def parameter_accelerations(regressor, mobility, residual) -> np.ndarray:
     return np.einsum("nij,njk,nkl->nil", mobility, regressor, residual)
 
 
+def kernel_transition(taus, *, eps: float, rate: float, gains: JointGains,
+                      dt: float = 2e-5) -> np.ndarray:
+    """``Φ(τ)`` (rows ``(n, 2, 2)``) of (C): the map from the kernel error's state
+    ``(e_k, ė_k)`` at the band's entry (``r = 2ε``, ``τ_in = −2ε/ṙ`` before the crossing)
+    to its state at ``τ`` (``taus`` [s] from the crossing, ``τ_in ≤ τ ≤ −τ_in``; identity
+    before ``τ_in``). With ``e_k = ṡ τ P`` (``P`` the platform's error along ``v2``) and
+    ``g = σ σ_s`` at ``r = ṙ|τ|``:
+    ``τ P̈ = g (−2Ṗ − Kd (P + τṖ) − Kp τ P)`` (``g = 1``: ``ë_k + Kd ė_k + Kp e_k = 0``;
+    ``g = 0``: ``P̈ = 0``, the platform coasts), stepped semi-implicitly over ``dt``."""
+    from models.control.generic import proximity_blend_kernel
+
+    taus = np.asarray(taus, float)
+    kp, kd = gains.kp, gains.kd
+    start = -2.0 * eps / rate
+    end = float(max(taus.max(), start))
+    # Two initial states, (e, ė) = (1, 0) and (0, 1): P = e/τ, Ṗ = (ė − P)/τ.
+    p = [1.0 / start, 0.0]
+    v = [(0.0 - p[0]) / start, (1.0 - p[1]) / start]
+    steps = int(math.ceil((end - start) / dt)) + 1
+    grid = start + dt * np.arange(steps)
+    states = np.empty((steps, 2, 2))
+    for i, tau in enumerate(grid):
+        g = proximity_blend_kernel(rate * abs(tau), eps) ** 2
+        for j in (0, 1):
+            states[i, 0, j] = tau * p[j]
+            states[i, 1, j] = p[j] + tau * v[j]
+            if g > 0.0:
+                v[j] += dt * g * (-2.0 * v[j] / tau - kd * p[j] / tau - kd * v[j] - kp * p[j])
+            p[j] += dt * v[j]
+    out = np.empty((len(taus), 2, 2))
+    for a in (0, 1):
+        for b in (0, 1):
+            out[:, a, b] = np.interp(taus, grid, states[:, a, b])
+    out[taus < start] = np.eye(2)
+    return out
+
+
+def coasted_kernel_error(times, responses, rates, rows, *, crossing_time: float,
+                         eps: float, rate: float, gains: JointGains):
+    """(C) applied to the per-parameter responses ``(e_p, ė_p)`` of (U) (rows
+    ``(n, 2, 5)``): inside ``|τ| ≤ 2ε/ṙ`` their component along the unit kernel row
+    ``k̂ = u2ᵀB/|u2ᵀB|`` (``rows``, ``(n, 2)``) is replaced by the free evolution
+    :func:`kernel_transition` of its value at the band's entry; returns the modified
+    copies (the component across ``k̂``, which the feedback still corrects, is kept)."""
+    times = np.asarray(times, float)
+    e, e_dot = np.array(responses, float), np.array(rates, float)
+    span = 2.0 * eps / rate
+    inside = np.nonzero(np.abs(times - crossing_time) <= span)[0]
+    if len(inside) == 0:
+        return e, e_dot
+    t_in = crossing_time - span
+    k_in = np.array([np.interp(t_in, times, rows[:, j]) for j in (0, 1)])
+    k_in /= np.linalg.norm(k_in)
+    e_in = np.array([[np.interp(t_in, times, e[:, j, p]) for p in range(e.shape[2])]
+                     for j in (0, 1)])
+    v_in = np.array([[np.interp(t_in, times, e_dot[:, j, p]) for p in range(e.shape[2])]
+                     for j in (0, 1)])
+    state_in = np.stack([k_in @ e_in, k_in @ v_in])  # (2, parameters)
+    phi = kernel_transition(times[inside] - crossing_time, eps=eps, rate=rate, gains=gains)
+    coasted = np.einsum("nab,bp->nap", phi, state_in)
+    k = rows[inside]
+    for target, index in ((e, 0), (e_dot, 1)):
+        along = np.einsum("nj,njp->np", k, target[inside])
+        target[inside] += k[:, :, None] * (coasted[:, index, :] - along)[:, None, :]
+    return e, e_dot
+
+
 def _plan_samples(trajectory, times):
     return [trajectory.references(float(t)) for t in times]
 
@@ -495,19 +596,23 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
     wn = spec.natural_frequency
     times = np.arange(0.0, trajectory.duration, period)
     samples = _plan_samples(trajectory, times)
-    mobility, regressor, exact_all, r, kernel = [], [], [], [], []
+    mobility, regressor, exact_all, r, kernel, rows = [], [], [], [], [], []
     for s in samples:
         A, B = robot.kinematic_matrices(s[0], s[3])
         mobility.append(joint_mobility(A, B, z, m))
         U, singular, _ = np.linalg.svd(A)
         r.append(singular[1] / singular[0])
         row = U[:, 1] @ B  # u2ᵀB: the joint direction the projection leaves open loop
-        kernel.append(np.outer(row, row) / (row @ row))
+        row = row / np.linalg.norm(row)
+        if rows and row @ rows[-1] < 0.0:  # one orientation along the plan (for (C))
+            row = -row
+        rows.append(row)
+        kernel.append(np.outer(row, row))
         Y, exact = _regressor(model, s, smoothing, z)
         regressor.append(Y)
         exact_all.append(exact)
     mobility, regressor, r = np.array(mobility), np.array(regressor), np.array(r)
-    kernel = np.array(kernel)
+    kernel, rows = np.array(kernel), np.array(rows)
     bounds = np.asarray(spec.uncertainty.correction_bounds(), float)
     # e_b of (T2): the error the declared uncertainty costs at its worst instant.
     u = spec.uncertainty
@@ -519,8 +624,9 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
     adapts = spec.adaptation_gain > 0.0
     cache: dict[float, tuple] = {}
 
-    def uncertainty_at(eps):
-        """(U) with the adaptation learning where it does at ``eps`` (see (R))."""
+    def responses_at(eps):
+        """The per-parameter responses ``(h * a_p, ḣ * a_p)`` of (U), rows ``(n, 2, 5)``,
+        with the adaptation learning where it does at ``eps`` (see (R))."""
         key = eps if adapts else 0.0
         if key not in cache:
             learning = r >= (2.0 * eps if spec.learning_margin is None else spec.learning_margin)
@@ -528,9 +634,18 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
                                            gain=spec.adaptation_gain,
                                            filter_rate=spec.filter_rate, kp=spec.gains.kp,
                                            dt=period)
-            cache[key] = uncertainty_error(times, regressor, mobility, residual, bounds,
-                                           spec.gains)
+            cache[key] = error_response(
+                times, parameter_accelerations(regressor, mobility, residual), spec.gains)
         return cache[key]
+
+    def uncertainty_at(eps, crossing_time=None, rate=None):
+        """(U), and with a crossing (C): the kernel component coasted through the band."""
+        e, e_dot = responses_at(eps)
+        if crossing_time is not None and spec.coast_kernel:
+            e, e_dot = coasted_kernel_error(times, e, e_dot, rows,
+                                            crossing_time=crossing_time, eps=eps, rate=rate,
+                                            gains=spec.gains)
+        return np.abs(e) @ bounds, np.abs(e_dot) @ bounds
 
     settle = settling_time(spec.gains)
     lower, upper, details = SEARCH_RANGE[0], SEARCH_RANGE[1], []
@@ -561,9 +676,9 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
         eps_settle = rate * settle / 4.0
         eps_max = min(eps_plan, eps_settle)
 
-        def peak_torque(eps, middle=middle, near=near):
-            error, error_rate = uncertainty_at(eps)
-            error, error_rate = error.copy(), error_rate.copy()
+        def peak_torque(eps, middle=middle, near=near, t_s=crossing.sign_change_time,
+                        rate=rate):
+            error, error_rate = uncertainty_at(eps, t_s, rate)
             # (W): the error the law's dropped torque builds in the window, open loop along
             # u2ᵀB (the feedback acts on the rest).
             window, window_rate = window_profile(eps)
@@ -583,7 +698,7 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
             lambda eps: peak_torque(eps) <= spec.torque_limit, floor, eps_max)
         eps_min = max(eps_torque, rate * period)
         eps_max = min(eps_max, eps_torque_max)
-        error, error_rate = uncertainty_at(eps_min)
+        error, error_rate = uncertainty_at(eps_min, crossing.sign_change_time, rate)
         at = middle
         details.append({"time": float(crossing.sign_change_time),
                         "inverse_condition_rate": rate,
@@ -624,7 +739,7 @@ def _inverse_condition_rate(robot, trajectory, t_s, dt) -> float:
     return float(sum(values) / (2.0 * dt))
 
 
-def loop_specification(setup) -> LoopSpecification:
+def loop_specification(setup, *, coast_kernel: bool = False) -> LoopSpecification:
     """The :class:`LoopSpecification` of a validated five-bar setup: its gains, period,
     encoders, whether its law predicts the delay (``robust_tracking`` with
     ``tracking.predict_delay``), its adaptation (``robust_tracking``: γ, λ and where it
@@ -643,15 +758,18 @@ def loop_specification(setup) -> LoopSpecification:
         uncertainty=ModelUncertainty(inertia=u.inertia, mass=u.mass, friction=u.friction),
         adaptation_gain=float(law.adaptation_gain) if tracking else 0.0,
         error_filter=law.filter_rate if tracking else None,
-        learning_margin=law.learning_margin if tracking else None)
+        learning_margin=law.learning_margin if tracking else None,
+        coast_kernel=coast_kernel)
 
 
-def select_thresholds(setup) -> dict:
+def select_thresholds(setup, *, coast_kernel: bool = False) -> dict:
     """(T1)-(T3) for a validated five-bar setup (:meth:`Scenario.validate`), for its law
-    (``robust`` unless the scenario's kind is ``robust_tracking``)."""
+    (``robust`` unless the scenario's kind is ``robust_tracking``); ``coast_kernel``: with
+    (C)."""
     kind = "robust_tracking" if setup.controller.kind == "robust_tracking" else "robust"
+    spec = loop_specification(setup, coast_kernel=coast_kernel)
     return type2_thresholds(robot=setup.robot, model=setup.controller_model,
-                            trajectory=setup.trajectory, spec=loop_specification(setup),
+                            trajectory=setup.trajectory, spec=spec,
                             kind=kind,
                             friction_smoothing_velocity=setup.controller.friction_smoothing_velocity)
 

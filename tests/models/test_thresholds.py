@@ -22,11 +22,13 @@ from models.control.thresholds import (
     adaptation_residual,
     admissible_range,
     band_peak_torque,
+    coasted_kernel_error,
     error_response,
     impulse_response,
     impulse_response_rate,
     interval,
     joint_mobility,
+    kernel_transition,
     open_loop_window_profile,
     select_thresholds,
     settling_time,
@@ -151,6 +153,48 @@ def test_slot_joint_mobility_is_the_inverse_inertia_and_loses_the_cross_slot_mot
     across = np.array([-np.sin(theta), np.cos(theta)])
     assert np.isfinite(W).all()
     assert abs(across @ J @ W @ J.T @ across) < 1e-9 * np.linalg.norm(J @ W @ J.T)
+
+
+@pytest.mark.parametrize("eps, rate, omega", [(0.065, 3.57, 30.0), (0.1, 3.03, 30.0),
+                                              (0.04, 5.0, 20.0)])
+def test_kernel_transition_coasts_through_the_window(eps, rate, omega):
+    """(C) inside the window (g = 0): from (e_a, ė_a) at τ_a = −ε/ṙ the platform coasts,
+    e_k = (τ/τ_a)(e_a + (ė_a − e_a/τ_a)(τ − τ_a)); at the symmetric τ_b = −τ_a
+    e_k = −3e_a + 2τ_a ė_a, ė_k = 4e_a/τ_a − 3ė_a. Identity before the band's entry."""
+    gains = JointGains.from_natural_frequency(omega, 1.0)
+    a, b = -eps / rate, eps / rate
+    phi = kernel_transition(np.array([a, 0.5 * a, b, -3.0 * eps / rate]), eps=eps,
+                            rate=rate, gains=gains, dt=2e-6)
+    window = phi[2] @ np.linalg.inv(phi[0])
+    np.testing.assert_allclose(window, [[-3.0, 2.0 * a], [4.0 / a, -3.0]], rtol=2e-3,
+                               atol=2e-3 * abs(a))
+    tau = 0.5 * a
+    half = phi[1] @ np.linalg.inv(phi[0])
+    np.testing.assert_allclose(half[0], [(tau / a) * (1.0 - (tau - a) / a), (tau / a) * (tau - a)],
+                               rtol=2e-3, atol=1e-6)
+    np.testing.assert_array_equal(phi[3], np.eye(2))
+    # At the band's entry the state is the one given.
+    np.testing.assert_allclose(kernel_transition(np.array([-2.0 * eps / rate]), eps=eps,
+                                                 rate=rate, gains=gains)[0], np.eye(2),
+                               atol=1e-9)
+
+
+def test_coasted_kernel_error_replaces_only_the_kernel_component_in_the_band():
+    t = np.arange(0.0, 1.0, 1e-3)
+    rng = np.random.default_rng(5)
+    e, e_dot = rng.normal(size=(len(t), 2, 5)), rng.normal(size=(len(t), 2, 5))
+    rows = np.tile([0.6, -0.8], (len(t), 1))
+    gains = JointGains.from_natural_frequency(30.0, 1.0)
+    new, new_dot = coasted_kernel_error(t, e, e_dot, rows, crossing_time=0.5, eps=0.05,
+                                        rate=4.0, gains=gains)
+    outside = np.abs(t - 0.5) > 0.05 / 4.0 * 2.0
+    np.testing.assert_array_equal(new[outside], e[outside])
+    across = np.array([0.8, 0.6])
+    np.testing.assert_allclose(np.einsum("j,njp->np", across, new),
+                               np.einsum("j,njp->np", across, e), atol=1e-12)
+    inside = ~outside
+    assert not np.allclose(np.einsum("j,njp->np", rows[0], new_dot[inside]),
+                           np.einsum("j,njp->np", rows[0], e_dot[inside]))
 
 
 def test_admissible_range_finds_the_ends():
