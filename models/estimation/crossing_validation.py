@@ -96,6 +96,37 @@ near 0. This is what the crossings after a slow approach needed: there the dynam
 contrast builds slowly (the end-effector's inertial torques are small), while the
 branches have long separated beyond the encoder resolution.
 
+Declaring a failure before the window ends. The assembly mode can change only where
+the distal circles are tangent, i.e. where the joints reach the joint-space image of the
+Type 2 locus: with the elbows ``E_i(q_i) = A_i + l1_i (cos q_i, sin q_i)`` and
+``d = |E_2 − E_1|``, the *locus margin*
+
+    δ(q) = min(l2_1 + l2_2 − d, d − |l2_1 − l2_2|) ≥ 0,   δ = 0 ⇔ det A = 0              (7)
+
+(both branches exist for δ ≥ 0; the second term is the folded alignment). ``d`` is
+``l1_i``-Lipschitz in ``q_i`` (``|∂d/∂q_i| = |(E_2 − E_1)·∂E/∂q_i|/d ≤ l1_i``), so ``δ`` is
+too. If the joints' accelerations stay within ``|q̈_i| ≤ a_i`` on ``[t_m, t_m + s]``, the
+measured angle is within ``e_q`` (the encoder step) of the true one and the
+backward-difference velocity within ``e_v = 2 e_q/T + ½ a_i T``, the joints at
+``t_m + s`` are within ``r_i(s) = e_q + e_v s + ½ a_i s²`` of the ballistic
+``q̂(s) = q_m + s q̇_m`` joint by joint, hence
+
+    δ(q(t_m + s)) ≥ δ(q̂(s)) − Σ_i l1_i r_i(s)                                            (8)
+
+checked on the grid ``s_k = kT`` up to the horizon, each interval covered by the
+``Σ l1_i |q̇_m,i| T`` that ``δ(q̂)`` can lose along it (:func:`locus_reachable`). When
+the right-hand side stays positive up to the window's end, no crossing can happen in the
+window any more: if the test has then decided the mode opposite to the planned one (a
+Wald decision since the robot's last visit of the locus, error probability α), the
+crossing has failed with the same error probability, and the validator says so at once
+instead of at the window's end (:class:`blocks.crossing_validator.CrossingValidator`,
+``acceleration_bound``). The bound ``a_i`` is an assumption on the closed loop, not a
+probability: the diagram gives twice the plan's peak joint acceleration (the loop tracks
+the plan's joints; a robot that would need more to reach the locus in time is one the
+controller is not driving there). The shipped plans and the campaign's runs stay below
+it (the campaign's check: no run the early verdict fires on crosses in its window when
+the verdict is ignored).
+
 Plain Python/numpy on floats; :class:`CrossingModeTest` is the per-sample state machine
 the block :class:`blocks.crossing_validator.CrossingValidator` wraps.
 """
@@ -211,6 +242,42 @@ def point_mass_joint_acceleration(model: FiveBar, q, q_dot, tau, mode: int) -> n
     mass = np.diag(model.proximal_inertias) + m * k.T @ k
     rhs = np.asarray(tau, float) - model.friction_torque(q_dot) + m * k.T @ (a_inv @ b)
     return np.linalg.solve(mass, rhs)
+
+
+def locus_margin(model: FiveBar, q) -> np.ndarray:
+    """``δ(q)`` of eq. (7) [m] for joint angles ``q`` (2,) or rows ``(n, 2)``: how far the
+    elbows' distance is from the distal links' alignment (0 on the Type 2 locus)."""
+    q = np.asarray(q, float)
+    rows = np.atleast_2d(q)
+    (a1x, a1y), (a2x, a2y) = model.base_joints
+    l1a, l1b = model.proximal_lengths
+    l2a, l2b = model.distal_lengths
+    d = np.hypot(a2x + l1b * np.cos(rows[:, 1]) - a1x - l1a * np.cos(rows[:, 0]),
+                 a2y + l1b * np.sin(rows[:, 1]) - a1y - l1a * np.sin(rows[:, 0]))
+    margin = np.minimum(l2a + l2b - d, d - abs(l2a - l2b))
+    return margin if q.ndim > 1 else margin[0]
+
+
+def locus_reachable(model: FiveBar, q, q_dot, horizon: float, acceleration_bound, *,
+                    period: float, angle_error: float = 0.0) -> bool:
+    """Whether the joints measured at ``(q, q̇)`` could reach the Type 2 locus (``δ = 0``)
+    within ``horizon`` [s] with ``|q̈_i| ≤ acceleration_bound[i]`` [rad/s²] (eq. 8):
+    ``angle_error`` [rad] bounds the angle's measurement error, ``period`` [s] the
+    backward difference's span. ``False`` means: not before ``t + horizon``, whatever the
+    joints do within the bound."""
+    q = np.asarray(q, float)
+    q_dot = np.asarray(q_dot, float)
+    bound = np.broadcast_to(np.asarray(acceleration_bound, float), (2,))
+    lengths = np.asarray(model.proximal_lengths, float)
+    steps = max(int(math.ceil(max(horizon, 0.0) / period - 1e-9)), 0)
+    s = np.arange(steps + 1) * period
+    predicted = locus_margin(model, q + s[:, None] * q_dot)
+    later = s + period                            # the end of each grid interval
+    velocity_error = 2.0 * angle_error / period + 0.5 * bound * period
+    spread = (angle_error + later[:, None] * velocity_error
+              + 0.5 * later[:, None] ** 2 * bound) @ lengths
+    along = float(np.abs(q_dot) @ lengths) * period
+    return bool(np.any(predicted - along - spread <= 0.0))
 
 
 def second_difference_weights(span: int) -> np.ndarray:

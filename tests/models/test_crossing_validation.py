@@ -13,6 +13,8 @@ from models.estimation.crossing_validation import (
     ValidationSettings,
     _Evidence,
     branch_prediction,
+    locus_margin,
+    locus_reachable,
     point_mass_joint_acceleration,
     second_difference_weights,
     wald_threshold,
@@ -211,3 +213,81 @@ def test_the_kinematic_prediction_alone_picks_the_wrong_branch(case):
     guess = _kinematic_guess(samples, measured)
     assert guess[-1] != samples[-1][4]
     assert set(_validate(samples, measured, ROBOT, 2**17).decisions) == {samples[-1][4]}
+
+
+@pytest.mark.parametrize("robot", [ROBOT, VERTICAL], ids=["paper", "vertical"])
+def test_locus_margin_is_the_branches_separation_in_closed_form(robot):
+    """δ = l2_1 + l2_2 − d from the elbows, against the forward geometry's two branches:
+    for equal distal links ``|x₊ − x₋| = 2h``, ``h² = l2² − (d/2)²``; δ vanishes on the
+    Type 2 locus and is positive elsewhere in the workspace."""
+    l2 = robot.distal_lengths[0]
+    assert robot.distal_lengths[1] == l2
+    points = [(0.03, 0.06), (-0.02, 0.12), (0.0, 0.15)] if robot is ROBOT else [
+        (0.06, 0.10), (0.0, 0.25), (0.1, 0.2)]
+    for x in points:
+        q = robot.inverse_geometry(x)
+        x_plus, x_minus, _ = robot.forward_geometry_branches(q)
+        h = 0.5 * np.linalg.norm(x_plus - x_minus)
+        assert locus_margin(robot, q) == pytest.approx(2 * l2 - 2 * math.sqrt(l2**2 - h**2),
+                                                       abs=1e-12)
+        assert locus_margin(robot, q) > 0.0
+    locus = np.concatenate([np.asarray(p) for p in robot.type2_locus(400)])
+    on_locus = [robot.inverse_geometry(x) for x in locus[::20] if robot.is_reachable(x)]
+    margins = locus_margin(robot, np.array(on_locus))
+    assert len(on_locus) > 5 and np.abs(margins).max() < 1e-6
+
+
+def _worst_margin(q, q_dot, bound, horizon, rng, paths=200, period=1e-3):
+    """The smallest δ met by random joint motions from ``(q, q̇)`` with piecewise constant
+    accelerations ``|q̈_i| ≤ bound[i]`` (bang-bang and uniform draws), exact integration."""
+    steps = int(round(horizon / period))
+    worst = np.inf
+    for k in range(paths):
+        if k == 0:
+            accelerations = np.zeros((steps, 2))
+        elif k < 5:  # constant full acceleration, the four corners
+            accelerations = np.tile([(-1) ** k * bound[0], (-1) ** (k // 2) * bound[1]],
+                                    (steps, 1))
+        else:
+            accelerations = rng.uniform(-1.0, 1.0, (steps, 2)) * bound
+            if k % 2:
+                accelerations = np.sign(accelerations) * bound
+        # Exact positions at four instants per interval: q + v t + Σ of the intervals'
+        # constant accelerations' contributions.
+        velocities = np.vstack([q_dot, q_dot + np.cumsum(accelerations, axis=0) * period])
+        positions = np.vstack([q, q + np.cumsum(velocities[:-1] * period
+                                                + 0.5 * accelerations * period**2, axis=0)])
+        for sub in (0.25, 0.5, 0.75, 1.0):
+            dt = sub * period
+            inside = positions[:-1] + velocities[:-1] * dt + 0.5 * accelerations * dt**2
+            worst = min(worst, float(locus_margin(ROBOT, inside).min()))
+    return worst
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_locus_reachable_is_a_sound_bound(seed):
+    """When eq. (8) says the joints cannot reach the locus within the horizon, no joint
+    motion within the acceleration bound does (random bang-bang and uniform motions,
+    integrated exactly); when a constant-velocity motion reaches it, eq. (8) says it can."""
+    rng = np.random.default_rng(seed)
+    bound = np.array([300.0, 130.0])
+    checked = 0
+    while checked < 3:
+        x = rng.uniform([-0.06, 0.03], [0.06, 0.15])
+        if not ROBOT.is_reachable(x):
+            continue
+        q, q_dot = ROBOT.inverse_geometry(x), rng.uniform(-4.0, 4.0, 2)
+        horizon = rng.uniform(0.01, 0.05)
+        if locus_reachable(ROBOT, q, q_dot, horizon, bound, period=1e-3):
+            continue
+        assert _worst_margin(q, q_dot, bound, horizon, rng) > 0.0
+        checked += 1
+    # Constant velocity onto the locus: reachable at the time it gets there, not before
+    # with a bound too small to matter.
+    on_locus = ROBOT.inverse_geometry(S)
+    velocity = np.array([2.0, -1.0])
+    start = on_locus - 0.03 * velocity
+    assert locus_margin(ROBOT, start) > 0.0
+    assert locus_reachable(ROBOT, start, velocity, 0.031, 1e-6, period=1e-3)
+    assert not locus_reachable(ROBOT, start, velocity, 0.005, 1e-6, period=1e-3)
+
