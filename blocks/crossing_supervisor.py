@@ -32,7 +32,8 @@ class CrossingSupervisor(LeafSystem):
     ``reaction = "none"``: every output is its input. (The five-bar builder does not
     even insert the block then, so the loop is exactly the one without a supervisor.)
     ``reaction = "hold"``: at the first sample ``t_h`` where ``crossing_validated`` is −1
-    (the validator found the robot in the other assembly mode than planned), the
+    (the validator found the robot in the other assembly mode than planned: after the
+    window, or within it once the joints can no longer reach the locus in time), the
     supervisor latches the measured joints ``q_h``, ``q̇_h`` and the validated mode ``m``
     (``x_h = FG_m(q_h)``, reported) and brings the joints to rest with a bounded
     deceleration instead of a step to standstill (a step while the robot still moves is

@@ -93,7 +93,8 @@ def summarize(rows: list[dict]) -> dict:
     """The campaign's statistics: runs, failures to cross (the plant's truth), decided
     records, wrong decisions (validated ≠ true mode), successes flagged as failures
     (a record not validated although the plant crossed as planned), undecided records,
-    the detection latency after the window (median, max), the holds' drift (the
+    the detection latency after the window (median, max; negative for a failure declared
+    before its window's end, counted in ``early_failures``), the holds' drift (the
     end-effector's distance from where it was at the detection: at the end of the run,
     median and max, and how many exceed 5 mm; the largest excursion on the way) and the
     peak torque per ε."""
@@ -126,6 +127,8 @@ def summarize(rows: list[dict]) -> dict:
         "records": len(records), "decided": len(decided), "undecided": undecided,
         "wrong_decisions": wrong, "successes_flagged_as_failures": flagged_successes,
         "not_validated": sum(r["validated"] is False for r in decided),
+        "early_failures": [(row["run_id"], r["crossing"]) for row in done
+                           for r in row["crossing_validation"] if r.get("early")],
         "latency_median_s": float(np.median(latencies)) if latencies.size else math.nan,
         "latency_max_s": float(latencies.max()) if latencies.size else math.nan,
         "holds": len(holds),

@@ -59,6 +59,7 @@ LOGGED_SIGNALS = {
     "validated_assembly_mode": ("crossing_validator", "validated_assembly_mode"),
     "validation_confidence": ("crossing_validator", "confidence"),
     "validation_log_likelihood_ratio": ("crossing_validator", "log_likelihood_ratio"),
+    "verdict_window": ("crossing_validator", "verdict_window"),
     "supervisor_state": ("crossing_supervisor", "supervisor_state"),
 }
 
@@ -90,7 +91,8 @@ LOG_COLUMNS = (
     + [("crossing_validated", "1", "crossing_validated", 0),
        ("validated_assembly_mode", "1", "validated_assembly_mode", 0),
        ("validation_confidence", "1", "validation_confidence", 0),
-       ("validation_log_likelihood_ratio", "1", "validation_log_likelihood_ratio", 0)]
+       ("validation_log_likelihood_ratio", "1", "validation_log_likelihood_ratio", 0),
+       ("verdict_window", "1", "verdict_window", 0)]
     + [(f"supervisor_{n}", u, "supervisor_state", i) for i, (n, u) in enumerate(
         [("active", "1"), ("hold_time", "s"), ("hold_x", "m"), ("hold_y", "m"),
          ("hold_mode", "1")])]
@@ -186,18 +188,27 @@ def derived_signals(setup: ScenarioSetup) -> dict:
     return {"assembly_mode": assembly_mode, "planned_assembly_mode": planned_assembly_mode}
 
 
+def plan_peak_joint_acceleration(trajectory, period: float) -> np.ndarray:
+    """``max_t |q̈_d,i(t)|`` [rad/s²] per joint over the plan, sampled at ``period``."""
+    times = np.arange(0.0, trajectory.duration + 0.5 * period, period)
+    return np.abs(np.array([trajectory.joint(t)[2] for t in times])).max(axis=0)
+
+
 def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controller):
     """The crossing validator (``crossing_validator``: encoders and commanded torque only,
     on the controller's model) and, when ``supervisor.reaction`` is not none, the
     supervisor (``crossing_supervisor``) it drives; returns the supervisor or ``None``."""
     trajectory, sensors = setup.trajectory, setup.sensors
     crossings = list(getattr(trajectory, "crossings", []))
+    margin = setup.scenario.supervisor.acceleration_margin
     validator = builder.AddNamedSystem("crossing_validator", CrossingValidator(
         model=setup.controller_model, windows=[c.window for c in crossings],
         planned_modes=[trajectory.assembly_mode(c.window[1]) for c in crossings],
         period=setup.period, counts_per_revolution=sensors.encoder_counts_per_revolution,
         delay_samples=sensors.delay_samples,
-        initial_assembly_mode=trajectory.initial_assembly_mode))
+        initial_assembly_mode=trajectory.initial_assembly_mode,
+        acceleration_bound=(margin * plan_peak_joint_acceleration(trajectory, setup.period)
+                            if margin > 0.0 and crossings else None)))
     builder.Connect(encoder.GetOutputPort("measured_joint_state"),
                     validator.GetInputPort("measured_joint_state"))
     builder.Connect(controller.GetOutputPort("actuation"), validator.GetInputPort("actuation"))

@@ -16,12 +16,14 @@ def crossing_validation_records(trajectory, log: dict) -> list[dict]:
     None if it took none before the next window ended or the run stopped),
     ``true_mode`` (the plant's ``sign det A`` at the decision), ``kinematic_mode`` (the
     estimator's branch then), ``confidence``, ``detection_time_s``, ``latency_s`` (after
-    the window's end) and ``validated`` (the validated mode is the planned one)."""
+    the window's end; negative for a failure declared before it, ``early``) and
+    ``validated`` (the validated mode is the planned one)."""
     if "crossing_validated" not in log or not len(log["t"]):
         return []
     t = log["t"]
     verdict = log["crossing_validated"][:, 0]
     confidence = log["validation_confidence"][:, 0]
+    window = log["verdict_window"][:, 0] if "verdict_window" in log else None
     step = t[1] - t[0] if len(t) > 1 else 0.0
     crossings = list(getattr(trajectory, "crossings", []))
     records = []
@@ -31,12 +33,13 @@ def crossing_validation_records(trajectory, log: dict) -> list[dict]:
         limit = crossings[k + 1].window[1] if k + 1 < len(crossings) else np.inf
         # The log samples the validator's state before that tick's update: a decision
         # taken at the tick t shows in the sample of t + T, whose time is reported.
-        after = t > end + 0.5 * step
+        # An early failure shows during the window, with the window's index.
+        after = (t > end + 0.5 * step) if window is None else (t > start) & (window == k)
         candidates = np.nonzero(after & (t < limit + 0.5 * step) & (verdict != 0))[0]
         record = {"crossing": k, "window_s": [float(start), float(end)],
                   "planned_mode": planned, "validated_mode": None, "true_mode": None,
                   "kinematic_mode": None, "confidence": None, "detection_time_s": None,
-                  "latency_s": None, "validated": None}
+                  "latency_s": None, "validated": None, "early": None}
         if candidates.size:
             i = int(candidates[0])
             record.update(
@@ -44,7 +47,8 @@ def crossing_validation_records(trajectory, log: dict) -> list[dict]:
                 true_mode=int(log["assembly_mode"][i, 0]),
                 kinematic_mode=int(log["estimated_assembly_mode"][i, 0]),
                 confidence=float(confidence[i]), detection_time_s=float(t[i]),
-                latency_s=float(t[i] - end), validated=bool(verdict[i] > 0))
+                latency_s=float(t[i] - end), validated=bool(verdict[i] > 0),
+                early=bool(t[i] <= end + 0.5 * step))
         records.append(record)
     return records
 
@@ -54,9 +58,11 @@ def validation_failure(records: list[dict], log: dict) -> str | None:
     when every decided crossing was validated)."""
     for record in records:
         if record["validated"] is False:
+            when = (f"{-record['latency_s'] * 1e3:.0f} ms before its window's end (the "
+                    "joints could no longer reach the locus in it)" if record["early"]
+                    else f"{record['latency_s'] * 1e3:.0f} ms after its window")
             text = (f"crossing {record['crossing'] + 1} not validated at t = "
-                    f"{record['detection_time_s']:.4f} s ({record['latency_s'] * 1e3:.0f} ms "
-                    f"after its window): the joints say assembly mode "
+                    f"{record['detection_time_s']:.4f} s ({when}): the joints say assembly mode "
                     f"{record['validated_mode']:+d}, planned {record['planned_mode']:+d} "
                     f"(confidence {record['confidence']:.4f})")
             state = log.get("supervisor_state")

@@ -358,11 +358,17 @@ class SupervisorConfig:
     end-effector where it was when the failure was detected, in the actual assembly mode;
     :class:`blocks.crossing_supervisor.CrossingSupervisor`; needs ``validation``).
     ``stop_deceleration`` [rad/s²]: the hold first brings the joints to rest from their
-    measured velocity with at most this deceleration (eq. 1 of the block), then holds."""
+    measured velocity with at most this deceleration (eq. 1 of the block), then holds.
+    ``acceleration_margin``: a crossing is declared failed before its window ends as soon
+    as the robot is found in the unplanned mode with joints that cannot reach the Type 2
+    locus in time unless they accelerate beyond this factor times the plan's peak joint
+    acceleration (per joint; eq. 8 of :mod:`models.estimation.crossing_validation`); 0
+    waits for the window's end."""
 
     validation: bool = False
     reaction: str = "none"
     stop_deceleration: float = 200.0
+    acceleration_margin: float = 2.0
 
 
 @dataclass
@@ -445,6 +451,8 @@ class Scenario:
         check_choice("supervisor.reaction", self.supervisor.reaction, SUPERVISOR_REACTIONS)
         check_range("supervisor.stop_deceleration", self.supervisor.stop_deceleration, 1.0,
                     1e4, "rad/s^2")
+        check_range("supervisor.acceleration_margin", self.supervisor.acceleration_margin,
+                    0.0, 100.0)
         if self.supervisor.reaction != "none" and not self.supervisor.validation:
             raise ScenarioError(f"supervisor.reaction = {self.supervisor.reaction!r} needs "
                                 "supervisor.validation = true (it acts on the validator)")

@@ -164,6 +164,8 @@ VALUES = [
     ("supervisor: {validation: true, reaction: stop}\n",
      r"supervisor\.reaction = 'stop' is not one of \('none', 'hold'\)"),
     ("supervisor: {validation: 1}\n", r"supervisor\.validation = 1 must be true or false"),
+    ("supervisor: {validation: true, acceleration_margin: -1.0}\n",
+     r"supervisor\.acceleration_margin = -1\.0 must be in \[0\.0, 100\.0\]"),
     ("controller: {period: 0.0}\nsupervisor: {validation: true}\n",
      r"supervisor\.validation = true needs a sampled controller"),
     # sensors

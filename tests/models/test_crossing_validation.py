@@ -291,3 +291,57 @@ def test_locus_reachable_is_a_sound_bound(seed):
     assert locus_reachable(ROBOT, start, velocity, 0.031, 1e-6, period=1e-3)
     assert not locus_reachable(ROBOT, start, velocity, 0.005, 1e-6, period=1e-3)
 
+
+def _run_validator(samples, window, planned_mode, bound, counts=2**17):
+    """The block stepped by hand on exact samples (quantized, no delay): the verdict, the
+    window it refers to and the time at every tick."""
+    from blocks.crossing_validator import CrossingValidator
+
+    validator = CrossingValidator(model=ROBOT, windows=[window], planned_modes=[planned_mode],
+                                  counts_per_revolution=counts, acceleration_bound=bound)
+    context = validator.CreateDefaultContext()
+    ticks = []
+    for (t, _, _, tau, mode), (q, q_dot) in zip(samples, _measure(samples, counts),
+                                                 strict=True):
+        context.SetTime(t)
+        validator.get_input_port(0).FixValue(context, np.r_[q, q_dot])
+        validator.get_input_port(1).FixValue(context, tau)
+        validator._update(context, context.get_mutable_state())
+        out = [validator.GetOutputPort(n).Eval(context)[0]
+               for n in ("crossing_validated", "verdict_window")]
+        ticks.append((t, *out, mode))
+    return validator.verdicts(context), np.array(ticks)
+
+
+def test_early_failure_fires_once_the_locus_is_out_of_reach_and_never_on_a_crossing():
+    """A bounce (back from S after a slow approach) in a window planned to cross: with an
+    acceleration bound the failure is declared before the window's end, at a tick where
+    the joints can no longer reach the locus in it (eq. 8 re-evaluated on the sample the
+    test saw) and they indeed never do; without a bound, at the window's end (today's
+    verdict). A crossing late in its window (stall on the locus, then across) is never
+    declared early, although the test has the pre-crossing mode decided on the approach."""
+    bounce = _motion(0.4, 0.0, -1)
+    # The bound holds for the motion: 1.2 times its peak joint acceleration.
+    velocities = np.array([s[2] for s in bounce])
+    bound = tuple(1.2 * np.abs(np.diff(velocities, axis=0) / PERIOD).max(axis=0))
+    window = (0.3, 0.64)
+    verdicts, ticks = _run_validator(bounce, window, -1, bound)
+    mode, when, _, early = verdicts[0]
+    assert mode == 1 and early and window[0] < when < window[1] - 0.01
+    first = int(np.argmax(ticks[:, 1] != 0))
+    assert ticks[first, 0] == pytest.approx(when) and ticks[first, 1:3].tolist() == [-1, 0]
+    # The sample the test saw at that tick (one period earlier) is out of reach by eq. (8),
+    # and the true joints stay off the locus for the rest of the window.
+    index = int(round(when / PERIOD)) - 1
+    q, q_dot = _measure(bounce, 2**17)[index]
+    assert not locus_reachable(ROBOT, q, q_dot, window[1] - bounce[index][0], bound,
+                               period=PERIOD, angle_error=2 * math.pi / 2**17)
+    later = np.array([s[1] for s in bounce if when <= s[0] <= window[1]])
+    assert locus_margin(ROBOT, later).min() > 0.0
+    late, _ = _run_validator(bounce, window, -1, None)
+    assert late[0][0] == 1 and not late[0][3] and late[0][1] >= window[1] - 1e-9
+
+    across = _motion(0.2, 0.12, 1)
+    verdicts, ticks = _run_validator(across, (0.05, 0.5), -1, bound)
+    assert not verdicts[0][3] and verdicts[0][0] == -1
+    assert np.all(ticks[ticks[:, 0] < 0.5, 1] == 0)
