@@ -135,7 +135,9 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
     """A Simulator with the scenario's ``SimulatorConfig`` (integrator, accuracy, step
     limit; :meth:`models.config.sections.SimulationSection.simulator_config`) and a monitor
     that stops a diverging run (tracking error or torque demand beyond the scenario's
-    guards) with ``EventStatus.Failed``, so the log up to that point survives.
+    guards) with ``EventStatus.Failed``, so the log up to that point survives. The tracking
+    error is measured against the references the controller receives: the plan's, or the
+    crossing supervisor's hold once it holds.
 
     ``stop_requested()`` (optional) is asked at every step: a non-empty text (e.g.
     ``"interrupted by SIGINT"``) stops the run the same way. ``progress(t)`` (optional) is
@@ -144,7 +146,11 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
     simulator = Simulator(closed_loop.diagram)
     ApplySimulatorConfig(simulation.simulator_config(closed_loop.setup.period), simulator)
     plant = closed_loop.plant
-    source = closed_loop.subsystem("trajectory_source")
+    # The references the controller tracks: the supervisor's when it is in the loop (once
+    # it holds, the distance to the abandoned plan is no divergence).
+    source = closed_loop.subsystem(
+        "crossing_supervisor" if closed_loop.diagram.HasSubsystemNamed("crossing_supervisor")
+        else "trajectory_source")
     controller = closed_loop.subsystem("controller")
     joint_port = plant.GetOutputPort("joint_state")
     desired_port = source.GetOutputPort("desired_state")

@@ -193,3 +193,22 @@ def test_a_slow_second_crossing_is_validated_within_50_ms_of_its_window():
     for record in metrics["crossing_validation"]:
         assert record["validated"] and record["validated_mode"] == record["true_mode"]
     assert metrics["crossing_validation"][1]["latency_s"] <= 0.05
+
+
+@pytest.mark.slow
+def test_a_hold_far_from_the_abandoned_plan_is_not_a_divergence():
+    """Campaign run 0067 (ε = 0.02, ω = 12 rad/s): the first crossing bounces back and is
+    declared failed 25 ms before its window's end; the held joints end more than 1 rad
+    (``simulation.max_joint_error_rad``) from the plan they abandoned. The divergence guard
+    measures the error against the hold, so the run goes on to its end (it stopped at
+    0.88 s when the guard read the plan) and the second window is decided too."""
+    run = next(r for r in expand_campaign(load_campaign(CAMPAIGN)) if r.run_id == "0067")
+    result = simulate(load_scenario_file(text=run.scenario_yaml))
+    log, metrics = result.log, result.metrics
+    assert metrics["simulated_time_s"] == pytest.approx(1.6)
+    assert "stopped" not in metrics["failure"]
+    first, second = metrics["crossing_validation"]
+    assert first["early"] and first["latency_s"] < 0 and first["validated"] is False
+    assert second["validated_mode"] == second["true_mode"]
+    plan_error = np.abs(log["desired_state"][:, :2] - log["joint_state"][:, :2]).max()
+    assert plan_error > 1.0
