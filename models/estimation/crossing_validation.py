@@ -123,9 +123,13 @@ instead of at the window's end (:class:`blocks.crossing_validator.CrossingValida
 ``acceleration_bound``). The bound ``a_i`` is an assumption on the closed loop, not a
 probability: the diagram gives twice the plan's peak joint acceleration (the loop tracks
 the plan's joints; a robot that would need more to reach the locus in time is one the
-controller is not driving there). The shipped plans and the campaign's runs stay below
-it (the campaign's check: no run the early verdict fires on crosses in its window when
-the verdict is ignored).
+controller is not driving there). Checked on the campaign ``crossing_validation.yaml``:
+155 of its 156 failures declared 1-31 ms (median 18) before the window's end, and no run
+crosses differently from the loop that waits for the window's end; on another seed with
+``reaction: none`` (the verdict changes nothing, 96 runs), none of the 61 early verdicts
+has a crossing in its window. Near the locus ``δ`` grows like the square of the branches'
+separation, so the bound certifies "no return" only late in a fast bounce-back (the
+end-effector then moves at about 0.5-0.7 m/s, against 0.9 m/s at the window's end).
 
 Plain Python/numpy on floats; :class:`CrossingModeTest` is the per-sample state machine
 the block :class:`blocks.crossing_validator.CrossingValidator` wraps.
