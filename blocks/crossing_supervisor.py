@@ -68,6 +68,8 @@ class CrossingSupervisor(LeafSystem):
     once holding, ``t_h`` [s] the detection (NaN before), ``t_s`` [s] the start of the
     current stop, from ``q_s`` [rad] at ``q̇_s`` [rad/s], lasting ``T_s`` [s]. Discrete
     state: ``supervisor_state``, updated every ``period``. Float only (a switch on values).
+    ``robot`` is the controller's model of the robot (the loop's builder passes it): the
+    supervisor sees the robot through the encoders and that model only, as the validator.
     """
 
     #: Default ``a_s`` [rad/s²] of eq. (1).
@@ -134,6 +136,16 @@ class CrossingSupervisor(LeafSystem):
         phi, phi_dot, phi_ddot = u - u**3 + 0.5 * u**4, 1.0 - 3.0 * u**2 + 2.0 * u**3, \
             -6.0 * u + 6.0 * u**2
         return q0 + v0 * duration * phi, v0 * phi_dot, v0 * phi_ddot / duration
+
+    def held_state_at(self, context, time: float) -> list | None:
+        """``[q_d; q̇_d]`` of the hold at ``time`` [s] while the supervisor holds, else
+        ``None`` (the plan's references pass through): what a monitor compares the robot
+        with between samples."""
+        hold = self._holding(context)
+        if hold is None:
+            return None
+        q_d, q_dot_d, _ = self.stop_reference(hold, time)
+        return [*q_d.tolist(), *q_dot_d.tolist()]
 
     def _desired_state(self, context, output):
         hold = self._holding(context)

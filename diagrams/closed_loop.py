@@ -146,15 +146,14 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
     simulator = Simulator(closed_loop.diagram)
     ApplySimulatorConfig(simulation.simulator_config(closed_loop.setup.period), simulator)
     plant = closed_loop.plant
-    # The references the controller tracks: the supervisor's when it is in the loop (once
-    # it holds, the distance to the abandoned plan is no divergence).
-    source = closed_loop.subsystem(
-        "crossing_supervisor" if closed_loop.diagram.HasSubsystemNamed("crossing_supervisor")
-        else "trajectory_source")
+    # The references the controller tracks: the plan's at the step's time (a sampled
+    # source's port holds the next sample's), or the supervisor's hold once it holds (the
+    # distance to the abandoned plan is then no divergence).
+    desired_state_at = closed_loop.subsystem("trajectory_source").desired_state_at
+    supervisor = (closed_loop.subsystem("crossing_supervisor")
+                  if closed_loop.diagram.HasSubsystemNamed("crossing_supervisor") else None)
     controller = closed_loop.subsystem("controller")
     joint_port = plant.GetOutputPort("joint_state")
-    # The plan's q_d at the step's time (a sampled source's port holds the next sample's).
-    desired_state_at = source.desired_state_at
     demand_port = controller.GetOutputPort("demanded_actuation")
     max_error, max_torque = simulation.max_joint_error_rad, simulation.max_torque_Nm
     steps = [0]
@@ -167,7 +166,9 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
         found = contexts.get(key)
         if found is None or found[0] is not root_context:
             found = (root_context, *(system.GetMyContextFromRoot(root_context)
-                                     for system in (controller, plant)))
+                                     for system in (controller, plant)),
+                     None if supervisor is None else supervisor.GetMyContextFromRoot(
+                         root_context))
             contexts.clear()
             contexts[key] = found
         return found[1:]
@@ -177,7 +178,7 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
             reason = stop_requested()
             if reason:
                 return EventStatus.Failed(None, reason)
-        controller_context, plant_context = subcontexts(root_context)
+        controller_context, plant_context, supervisor_context = subcontexts(root_context)
         demand0, demand1 = demand_port.Eval(controller_context).tolist()
         peak = max(abs(demand0), abs(demand1))
         if not peak <= max_torque:
@@ -189,7 +190,10 @@ def configure_simulator(closed_loop: ClosedLoop, *, stop_requested=None,
         if steps[0] % MONITOR_TRACKING_EVERY:  # the tracking check evaluates the references
             return EventStatus.Succeeded()
         q = joint_port.Eval(plant_context).tolist()
-        q_d = desired_state_at(root_context.get_time())
+        t = root_context.get_time()
+        q_d = None if supervisor is None else supervisor.held_state_at(supervisor_context, t)
+        if q_d is None:
+            q_d = desired_state_at(t)
         error = max(abs(wrap_angle(q_d[0] - q[0])), abs(wrap_angle(q_d[1] - q[1])))
         if not error <= max_error:
             return EventStatus.Failed(None, f"joint tracking error {error:.3g} rad exceeds "

@@ -238,7 +238,7 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
     if reaction == "none":
         return None
     supervisor = builder.AddNamedSystem("crossing_supervisor", CrossingSupervisor(
-        robot=setup.robot, reaction=reaction, period=setup.period,
+        robot=setup.controller_model, reaction=reaction, period=setup.period,
         epsilon=setup.controller.epsilon,
         stop_deceleration=setup.scenario.supervisor.stop_deceleration))
     for name in ("crossing_validated", "validated_assembly_mode"):
