@@ -37,7 +37,7 @@ def check_period(period) -> float:
 
 def next_sample_time(time: float, period: float) -> float:
     """The first sample instant ``k·period`` after ``time`` [s], computed as Drake computes
-    the next time of a periodic event of offset 0 (``LeafSystem``'s ``GetNextSampleTime``):
+    the next time of a periodic event of offset 0 (Drake's ``GetNextSampleTime``):
     ``k = ⌈time/period⌉``, one more if ``k·period ≤ time``. A block that prepares at one
     sample the value another block reads at the next gets exactly the instant at which the
     Simulator will stop (not ``time + period``, which differs by round-off)."""
