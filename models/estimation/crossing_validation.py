@@ -142,7 +142,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from models.mechanisms.five_bar import FiveBar, Type1SingularityError
+from models.mechanisms.five_bar import FiveBar, Type1SingularityError, elbows_kernel
 
 #: What the closed loop does when a planned crossing is not validated (scenario key
 #: ``supervisor.reaction``): ``none`` keep tracking the plan (the loop without a
@@ -253,11 +253,11 @@ def locus_margin(model: FiveBar, q) -> np.ndarray:
     elbows' distance is from the distal links' alignment (0 on the Type 2 locus)."""
     q = np.asarray(q, float)
     rows = np.atleast_2d(q)
-    (a1x, a1y), (a2x, a2y) = model.base_joints
-    l1a, l1b = model.proximal_lengths
     l2a, l2b = model.distal_lengths
-    d = np.hypot(a2x + l1b * np.cos(rows[:, 1]) - a1x - l1a * np.cos(rows[:, 0]),
-                 a2y + l1b * np.sin(rows[:, 1]) - a1y - l1a * np.sin(rows[:, 0]))
+    e1x, e1y, e2x, e2y = elbows_kernel(model.geometry_kernel_constants, np.cos(rows[:, 0]),
+                                       np.sin(rows[:, 0]), np.cos(rows[:, 1]),
+                                       np.sin(rows[:, 1]))
+    d = np.hypot(e2x - e1x, e2y - e1y)
     margin = np.minimum(l2a + l2b - d, d - abs(l2a - l2b))
     return margin if q.ndim > 1 else margin[0]
 

@@ -29,7 +29,12 @@ import numpy as np
 
 from models.compiled import all_floats, float_kernel
 from models.control.generic import proximity_blend_kernel
-from models.mechanisms.five_bar import FiveBar, arm_geometry_kernel, forward_geometry_kernel
+from models.mechanisms.five_bar import (
+    FiveBar,
+    arm_geometry_kernel,
+    elbows_kernel,
+    forward_geometry_kernel,
+)
 from models.scalar import cos, sin, sqrt, svd_2x2_kernel, unpack2, value_of
 
 #: Where the velocity component along ``ker A`` comes from near the locus: ``held`` (the
@@ -65,9 +70,7 @@ def branch_choice_kernel(geometry, q0, q1, p0, p1):
     if status != 0.0:
         return xp0, xp1, 0.0, clamped, 0.0, status
     if clamped == 1.0:
-        (a1x, a1y, l1a, _, _, _, _, a2x, a2y, l1b, _, _, _, _) = geometry
-        e1x, e1y = a1x + l1a * cos(q0), a1y + l1a * sin(q0)
-        e2x, e2y = a2x + l1b * cos(q1), a2y + l1b * sin(q1)
+        e1x, e1y, e2x, e2y = elbows_kernel(geometry, cos(q0), sin(q0), cos(q1), sin(q1))
         side = (e2x - e1x) * (p1 - e1y) - (e2y - e1y) * (p0 - e1x)
         return xp0, xp1, 1.0 if side >= 0.0 else -1.0, 1.0, 0.0 * side, 0.0
     dx, dy = xp0 - xm0, xp1 - xm1

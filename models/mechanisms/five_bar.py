@@ -295,6 +295,17 @@ def joint_motion_kernel(geometry, x0, x1, xd0, xd1, xdd0, xdd1):
 _joint_motion_on_floats = float_kernel(joint_motion_kernel)
 
 
+def elbows_kernel(geometry, c1, s1, c2, s2):
+    """Kernel of :meth:`FiveBar.elbows`: ``(E1x, E1y, E2x, E2y)`` [m], the elbows
+    ``E_i = A_i1 + l1_i (cos q_i, sin q_i)`` from ``cos q_i``, ``sin q_i`` (plain arithmetic:
+    floats, AutoDiffXd or NumPy arrays of angles' cosines and sines alike)."""
+    (a1x, a1y, l1a, _, _, _, _, a2x, a2y, l1b, _, _, _, _) = geometry
+    return a1x + l1a * c1, a1y + l1a * s1, a2x + l1b * c2, a2y + l1b * s2
+
+
+float_kernel(elbows_kernel)
+
+
 def forward_geometry_kernel(geometry, q0, q1):
     """Kernel of :meth:`FiveBar.forward_geometry_scalars`:
     ``(x₊0, x₊1, x₋0, x₋1, clamped, status)``, ``status`` 1 when the elbows coincide
@@ -302,10 +313,9 @@ def forward_geometry_kernel(geometry, q0, q1):
     around the elbows ``E_i = A_i1 + l1_i (cos q_i, sin q_i)``, ``d = |E2 − E1|``: at
     ``a = (l2_1² − l2_2² + d²)/(2d)`` along ``E1E2`` and ``±h``, ``h = √(l2_1² − a²)``, across
     it; ``h²≤ 0`` (circles apart) is *clamped* to ``h = 0``."""
-    (a1x, a1y, l1a, l2a, _, _, _, a2x, a2y, l1b, l2b, _, _, _) = geometry
-    c1, s1, c2, s2 = cos(q0), sin(q0), cos(q1), sin(q1)
-    e1x, e1y = a1x + l1a * c1, a1y + l1a * s1
-    dx, dy = a2x + l1b * c2 - e1x, a2y + l1b * s2 - e1y
+    (_, _, _, l2a, _, _, _, _, _, _, l2b, _, _, _) = geometry
+    e1x, e1y, e2x, e2y = elbows_kernel(geometry, cos(q0), sin(q0), cos(q1), sin(q1))
+    dx, dy = e2x - e1x, e2y - e1y
     d2 = dx * dx + dy * dy
     if d2 < 1e-24:
         return d2, d2, d2, d2, 0.0, 1.0
@@ -646,10 +656,9 @@ class FiveBar:
     # ----------------------------------------------------------------- geometry
     def elbows(self, q) -> np.ndarray:
         """Elbow positions ``E_1``, ``E_2`` (rows) [m] for joint angles ``q``."""
-        (a1x, a1y), (a2x, a2y) = self.base_joints
-        l1a, l1b = self.proximal_lengths
-        return np.array([[a1x + l1a * cos(q[0]), a1y + l1a * sin(q[0])],
-                         [a2x + l1b * cos(q[1]), a2y + l1b * sin(q[1])]])
+        e1x, e1y, e2x, e2y = elbows_kernel(self.geometry_kernel_constants, cos(q[0]),
+                                           sin(q[0]), cos(q[1]), sin(q[1]))
+        return np.array([[e1x, e1y], [e2x, e2y]])
 
     def reach_limits(self, arm: int) -> tuple[float, float]:
         """Inner and outer radius [m] of arm ``arm``'s (0 or 1) annulus around its base."""
