@@ -210,12 +210,6 @@ def derived_signals(setup: ScenarioSetup) -> dict:
             "desired_end_effector_state": references(slice(0, 2))}
 
 
-def plan_peak_joint_acceleration(trajectory, period: float) -> np.ndarray:
-    """``max_t |q̈_d,i(t)|`` [rad/s²] per joint over the plan, sampled at ``period``."""
-    times = np.arange(0.0, trajectory.duration + 0.5 * period, period)
-    return np.abs(np.array([trajectory.joint(t)[2] for t in times])).max(axis=0)
-
-
 def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controller):
     """The crossing validator (``crossing_validator``: encoders and commanded torque only,
     on the controller's model) and, when ``supervisor.reaction`` is not none, the
@@ -229,7 +223,7 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
         period=setup.period, counts_per_revolution=sensors.encoder_counts_per_revolution,
         delay_samples=sensors.delay_samples,
         initial_assembly_mode=trajectory.initial_assembly_mode,
-        acceleration_bound=(margin * plan_peak_joint_acceleration(trajectory, setup.period)
+        acceleration_bound=(margin * trajectory.peak_joint_acceleration(setup.period)
                             if margin > 0.0 and crossings else None)))
     builder.Connect(encoder.GetOutputPort("measured_joint_state"),
                     validator.GetInputPort("measured_joint_state"))

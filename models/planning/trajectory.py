@@ -451,6 +451,12 @@ class CrossingTrajectory:
                 rows[key].append(value)
         return {"t": np.asarray(times, float), **{k: np.array(v) for k, v in rows.items()}}
 
+    def peak_joint_acceleration(self, period: float) -> np.ndarray:
+        """``max_t |q̈_d,i(t)|`` [rad/s²] per joint over the plan, sampled every ``period``
+        [s]."""
+        times = np.arange(0.0, self.duration + 0.5 * period, period)
+        return np.abs(np.array([self.joint(t)[2] for t in times])).max(axis=0)
+
 
 def paper_trajectory(robot: FiveBar | None = None) -> CrossingTrajectory:
     """The paper's return trip A → B → A crossing S twice (Table 2 with the erratum)."""
