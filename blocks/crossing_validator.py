@@ -175,7 +175,8 @@ class CrossingValidator(LeafSystem):
         horizon = remaining + (1 + self.delay_samples) * self.period
         return not locus_reachable(self.model, sample[:2], sample[2:], horizon,
                                    self.acceleration_bound, period=self.period,
-                                   angle_error=self.settings.angle_step)
+                                   angle_error=self.settings.angle_step,
+                                   margin_tolerance=self.settings.locus_tolerance)
 
     def verdicts(self, context) -> dict:
         """``{window index: (validated mode, decision time [s], confidence, early)}`` so

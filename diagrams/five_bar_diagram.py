@@ -20,6 +20,11 @@ from diagrams.validation_metrics import crossing_validation_records, validation_
 from diagrams.visualization import add_closed_loop_visualizer
 from models.config.scenario import Scenario
 from models.config.sections import ScenarioSetup
+from models.estimation.crossing_validation import ValidationSettings
+from models.estimation.forward_geometry import (
+    branch_separation_at_margin,
+    locus_margin_tolerance,
+)
 
 #: The plant subsystem's name.
 PLANT_NAME = "five_bar_plant"
@@ -146,7 +151,7 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
         initial_assembly_mode=trajectory.initial_assembly_mode,
         initial_end_effector_position=start, epsilon=setup.controller.epsilon,
         kernel_velocity=estimator_config.kernel_velocity,
-        ambiguity_distance=estimator_config.ambiguity_distance,
+        ambiguity_distance=ambiguity_distance(setup),
         max_anchor_age=estimator_config.max_anchor_age))
     if setup.controller.kind == "tvlqr":
         controller = builder.AddNamedSystem("controller", make_tvlqr_controller(setup))
@@ -173,6 +178,25 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
     diagram.set_name(f"five_bar_closed_loop[{setup.name}]")
     return ClosedLoop(diagram=diagram, setup=setup, plant_name=PLANT_NAME, loggers=loggers,
                       meshcat=meshcat, derived_signals=derived_signals(setup))
+
+
+def locus_tolerance(setup: ScenarioSetup) -> float:
+    """The largest error [m] of the controller model's locus margin that the declared
+    calibration bounds (``controller.uncertainty`` ``geometry``, ``encoder_offset``; both 0
+    by default) allow, (G) of :mod:`models.estimation.forward_geometry`."""
+    declared = setup.controller.uncertainty
+    return locus_margin_tolerance(setup.controller_model, geometry=declared.geometry,
+                                  encoder_offset=declared.encoder_offset)
+
+
+def ambiguity_distance(setup: ScenarioSetup) -> float:
+    """The estimator's ambiguity distance [m]: ``estimator.ambiguity_distance``, widened to
+    the branch separation the model shows where the robot may be on its own locus
+    (:func:`locus_tolerance`; without calibration bounds, the key's value)."""
+    tolerance = locus_tolerance(setup)
+    widest = branch_separation_at_margin(setup.controller_model, tolerance) \
+        if tolerance > 0.0 else 0.0
+    return max(float(setup.scenario.estimator.ambiguity_distance), widest)
 
 
 def derived_signals(setup: ScenarioSetup) -> dict:
@@ -223,6 +247,9 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
         period=setup.period, counts_per_revolution=sensors.encoder_counts_per_revolution,
         delay_samples=sensors.delay_samples,
         initial_assembly_mode=trajectory.initial_assembly_mode,
+        settings=ValidationSettings(
+            period=setup.period, counts_per_revolution=sensors.encoder_counts_per_revolution,
+            locus_tolerance=locus_tolerance(setup)),
         acceleration_bound=(margin * trajectory.peak_joint_acceleration(setup.period)
                             if margin > 0.0 and crossings else None)))
     builder.Connect(encoder.GetOutputPort("measured_joint_state"),

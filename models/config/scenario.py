@@ -261,15 +261,29 @@ class UncertaintyConfig:
     (:class:`models.control.tracking.ModelUncertainty`): ``inertia`` on ``Z_ii``,
     ``mass`` on the platform's mass, ``friction`` on the friction torques. They bound the
     adaptation of ``robust_tracking`` and enter the threshold selection
-    (``python -m diagrams.thresholds``)."""
+    (``python -m diagrams.thresholds``). Calibration bounds: ``geometry`` [m] on each
+    base-joint coordinate and each link length of the controller's model, ``encoder_offset``
+    [rad] on each encoder's zero (default 0: exact); the estimator widens its ambiguity
+    distance to the branch separation they allow at the locus
+    (:func:`models.estimation.forward_geometry.locus_margin_tolerance`)."""
 
     inertia: float = 0.1
     mass: float = 0.1
     friction: float = 0.2
+    geometry: float = 0.0
+    encoder_offset: float = 0.0
+
+    #: Largest calibration bounds accepted [m], [rad] (errors, not another robot).
+    MAX_GEOMETRY = 0.005
+    MAX_ENCODER_OFFSET = 0.1
 
     def to_uncertainty(self) -> ModelUncertainty:
         for name in ("inertia", "mass", "friction"):
             check_range(f"controller.uncertainty.{name}", getattr(self, name), 0.0, 0.95)
+        check_range("controller.uncertainty.geometry", self.geometry, 0.0, self.MAX_GEOMETRY,
+                    "m")
+        check_range("controller.uncertainty.encoder_offset", self.encoder_offset, 0.0,
+                    self.MAX_ENCODER_OFFSET, "rad")
         return ModelUncertainty(inertia=self.inertia, mass=self.mass, friction=self.friction)
 
 
@@ -340,7 +354,10 @@ class EstimatorConfig:
     """The forward-geometry estimator (:class:`blocks.state_estimator.FiveBarStateEstimator`):
     ``kernel_velocity`` desired | held: where the velocity component along ``ker A`` comes
     from near the locus; ``ambiguity_distance`` [m]: branch solutions closer than this do
-    not re-anchor the prediction (at most ``max_anchor_age`` [s])."""
+    not re-anchor the prediction (at most ``max_anchor_age`` [s]); widened to the branch
+    separation the declared calibration bounds ``controller.uncertainty.geometry`` and
+    ``encoder_offset`` allow at the locus
+    (:func:`diagrams.five_bar_diagram.ambiguity_distance`)."""
 
     kernel_velocity: str = "desired"
     ambiguity_distance: float = 0.002

@@ -263,12 +263,14 @@ def locus_margin(model: FiveBar, q) -> np.ndarray:
 
 
 def locus_reachable(model: FiveBar, q, q_dot, horizon: float, acceleration_bound, *,
-                    period: float, angle_error: float = 0.0) -> bool:
+                    period: float, angle_error: float = 0.0,
+                    margin_tolerance: float = 0.0) -> bool:
     """Whether the joints measured at ``(q, q̇)`` could reach the Type 2 locus (``δ = 0``)
     within ``horizon`` [s] with ``|q̈_i| ≤ acceleration_bound[i]`` [rad/s²] (eq. 8):
     ``angle_error`` [rad] bounds the angle's measurement error, ``period`` [s] the
-    backward difference's span. ``False`` means: not before ``t + horizon``, whatever the
-    joints do within the bound."""
+    backward difference's span, ``margin_tolerance`` [m] the model margin's calibration
+    error (the robot's locus may lie where the model's ``δ`` is that large). ``False``
+    means: not before ``t + horizon``, whatever the joints do within the bound."""
     q = np.asarray(q, float)
     q_dot = np.asarray(q_dot, float)
     bound = np.broadcast_to(np.asarray(acceleration_bound, float), (2,))
@@ -281,7 +283,7 @@ def locus_reachable(model: FiveBar, q, q_dot, horizon: float, acceleration_bound
     spread = (angle_error + later[:, None] * velocity_error
               + 0.5 * later[:, None] ** 2 * bound) @ lengths
     along = float(np.abs(q_dot) @ lengths) * period
-    return bool(np.any(predicted - along - spread <= 0.0))
+    return bool(np.any(predicted - along - spread <= margin_tolerance))
 
 
 def second_difference_weights(span: int) -> np.ndarray:
@@ -309,7 +311,11 @@ class ValidationSettings:
     ℓ_k as a fraction of the threshold (0 switches the kinematic cue off),
     ``max_acceleration`` a_max [m/s²],
     ``position_noise`` σ_0 [m] and ``velocity_baseline`` [samples] of the kinematic cue
-    (eq. 5).
+    (eq. 5); ``locus_tolerance`` [m] the largest error of the model's locus margin ``δ``
+    (eq. 7) its calibration allows (:func:`models.estimation.forward_geometry.\
+locus_margin_tolerance`; 0: exact geometry): samples with ``δ ≤ locus_tolerance`` may be
+    at the robot's locus and restart Λ as the 1/κ gate does, and eq. (8) must keep ``δ``
+    above it.
     """
 
     period: float = 0.001
@@ -328,6 +334,7 @@ class ValidationSettings:
     max_acceleration: float = 5.0
     position_noise: float = 5e-4
     velocity_baseline: int = 5
+    locus_tolerance: float = 0.0
 
     def __post_init__(self):
         if self.friction_treatment not in FRICTION_TREATMENTS:
@@ -345,6 +352,8 @@ class ValidationSettings:
         if not 0.0 <= self.kinematic_llr_limit < 1.0:
             raise ValueError(f"kinematic_llr_limit must be in [0, 1), got "
                              f"{self.kinematic_llr_limit}")
+        if not self.locus_tolerance >= 0.0:
+            raise ValueError(f"locus_tolerance must be ≥ 0 m, got {self.locus_tolerance}")
         if not 0.0 < self.block_llr_limit <= 1.0:
             raise ValueError(f"block_llr_limit must be in (0, 1], got {self.block_llr_limit}")
 
@@ -560,7 +569,8 @@ class CrossingModeTest:
                                             scaled=self._scaled if self.nuisance else None)
                        for h in (1, -1)}
         self._samples += 1
-        if any(p is None or p.acceleration is None for p in predictions.values()):
+        near_locus = s.locus_tolerance > 0.0 and locus_margin(self.model, q) <= s.locus_tolerance
+        if near_locus or any(p is None or p.acceleration is None for p in predictions.values()):
             self.restart()
             self._history = []
             return 0

@@ -11,6 +11,22 @@ never quite merge (they stay about ``sqrt(2 l2 δ)`` apart for an elbow error ``
 a prediction re-anchored on the chosen branch at every sample would advance by less than
 that gap per sample and snap back to the old branch.
 
+Calibration error widens that gap. The model's branches merge where *its* distal circles
+are tangent, at the locus margin ``δ(q) = min(l2₁ + l2₂ − d, d − |l2₁ − l2₂|) = 0``
+(``d = |E₂ − E₁|``, the elbows ``E_i = A_i + l1_i (cos q_i, sin q_i)``); the robot's
+merge where the true geometry's do. With each base-joint coordinate and each link
+length within ``g`` [m] of the model's and each encoder zero within ``o`` [rad], each
+elbow moves by at most ``√2 g + g + l1_i o`` and ``l2₁ + l2₂`` by at most ``2g``, so
+
+    ``|δ_true(q) − δ_model(q)| ≤ 4g + 2√2 g + (l1₁ + l1₂) o``                          (G)
+
+(:func:`locus_margin_tolerance`). A robot crossing its locus therefore shows the model's
+branches no closer than the separation at ``δ_model`` equal to that bound
+(:func:`branch_separation_at_margin`; about ``2 sqrt(l2 δ)``: 23 mm for ``g = 0.2`` mm,
+``o = 0.05°`` on the paper's robot), and an ambiguity distance below it lets the
+prediction, re-anchored at every sample, follow the branch that bounces off the model's
+locus while the robot goes through its own.
+
 Velocity: ``A ẋ = −B q̇`` determines ``ẋ`` except, near the locus, its component along the
 kernel direction ``v2`` of ``A`` (``v2ᵀẋ = u2ᵀ(−B q̇)/e2`` divides by the vanishing singular
 value ``e2``). That component is taken from a reference velocity ``ẋ_r`` and blended with
@@ -83,6 +99,28 @@ def branch_choice_kernel(geometry, q0, q1, p0, p1):
 
 
 _branch_choice_on_floats = float_kernel(branch_choice_kernel)
+
+
+def locus_margin_tolerance(robot: FiveBar, *, geometry: float, encoder_offset: float) -> float:
+    """(G) of the module docstring [m]: the largest change of the locus margin ``δ(q)``
+    when each base-joint coordinate and each link length of ``robot`` is off by at most
+    ``geometry`` [m] and each encoder zero by at most ``encoder_offset`` [rad]."""
+    if not (geometry >= 0.0 and encoder_offset >= 0.0):
+        raise ValueError(f"geometry = {geometry} m and encoder_offset = {encoder_offset} rad "
+                         "must be ≥ 0")
+    l1 = sum(float(v) for v in robot.proximal_lengths)
+    return float((4.0 + 2.0 * math.sqrt(2.0)) * geometry + l1 * encoder_offset)
+
+
+def branch_separation_at_margin(robot: FiveBar, margin: float) -> float:
+    """The distance [m] between the two forward-geometry solutions where the locus margin
+    is ``margin`` [m] on the aligned side (elbows ``d = l2₁ + l2₂ − margin`` apart): twice
+    the height ``h`` of the triangle of sides ``l2₁``, ``l2₂``, ``d`` (``2 sqrt(l2 δ)`` near
+    the locus for equal distal links). Beyond the folded side's reach, the largest."""
+    a, b = (float(v) for v in robot.distal_lengths)
+    d = max(a + b - float(margin), abs(a - b), 1e-300)
+    along = (d * d + a * a - b * b) / (2.0 * d)
+    return float(2.0 * math.sqrt(max(a * a - along * along, 0.0)))
 
 
 def _coincident_elbows(q0, q1):

@@ -158,6 +158,14 @@ VALUES = [
      r"controller\.model_scale\.inertia = \[1\.0\] must be a list of 2 finite numbers"),
     ("controller: {model_scale: {inertia: [1.0, 1.0, 1.0]}}\n",
      r"controller\.model_scale\.inertia = \[1\.0, 1\.0, 1\.0\] must be a list of 2"),
+    ("controller: {uncertainty: {geometry: -1.0e-4}}\n",
+     r"controller\.uncertainty\.geometry = -0\.0001 must be in \[0\.0, 0\.005\] m"),
+    ("controller: {uncertainty: {geometry: 0.01}}\n",
+     r"controller\.uncertainty\.geometry = 0\.01 must be in \[0\.0, 0\.005\] m"),
+    ("controller: {uncertainty: {encoder_offset: .nan}}\n",
+     r"controller\.uncertainty\.encoder_offset = nan must be in \[0\.0, 0\.1\] rad"),
+    ("controller: {uncertainty: {encoder_offset: wide}}\n",
+     r"controller\.uncertainty\.encoder_offset = 'wide' must be"),
     # supervisor
     ("supervisor: {reaction: hold}\n", r"supervisor\.reaction = 'hold' needs "
                                        r"supervisor\.validation = true"),

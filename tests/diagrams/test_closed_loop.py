@@ -182,3 +182,40 @@ def test_estimator_follows_a_quantized_crossing_only_with_an_anchored_prediction
     else:
         assert metrics["assembly_mode_estimate_errors"] == 0
         assert metrics["max_joint_error_rad"] < 0.02
+
+
+# Draw 4 of calibration_robustness (seed 2017): the simulated robot's geometry within
+# 0.2 mm of the paper's, encoder zeros within 0.05°, the controller on the nominal model.
+# At the first crossing the model's branches come no closer than about 3 mm (the robot
+# goes through its own locus, not the model's): with the default 2 mm ambiguity the
+# prediction re-anchors at every sample and follows the branch that bounces off the
+# model's locus, up to 148 mm from the robot for the whole middle leg.
+CALIBRATION_ERROR = """
+robot: {base_joints: [[-0.05897766842299328, 9.201384894634467e-05],
+                      [0.05910982721790168, 0.0001852478132457306]],
+        proximal_lengths: [0.09007721784149969, 0.08989596614971923],
+        distal_lengths: [0.09011172464103197, 0.09010530276059431]}
+sensors: {encoder_counts_per_revolution: 131072,
+          encoder_offsets: [-0.00047235312215344964, 0.0006456666928882831]}
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("uncertainty, mirrored", [
+    ("{}", True),
+    ("{geometry: 0.0002, encoder_offset: 0.000872665}", False),
+])
+def test_declared_calibration_bounds_keep_the_estimator_on_the_robots_branch(uncertainty,
+                                                                             mirrored):
+    """With the calibration bounds declared, the estimator's ambiguity distance is the
+    branch separation they allow at the locus (23 mm here) and its mode is wrong only in
+    the ambiguous region; without them a whole leg is mirrored."""
+    metrics = simulate(load_scenario(
+        data=CALIBRATION_ERROR + "controller: {model_robot: {}, uncertainty: "
+        + uncertainty + "}\n")).metrics
+    assert metrics["crossings"] == 2
+    if mirrored:
+        assert metrics["assembly_mode_estimate_errors"] > 500
+    else:
+        assert metrics["assembly_mode_estimate_errors"] < 40
+        assert metrics["max_joint_error_rad"] < 0.01

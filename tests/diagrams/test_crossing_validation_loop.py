@@ -212,3 +212,41 @@ def test_a_hold_far_from_the_abandoned_plan_is_not_a_divergence():
     assert second["validated_mode"] == second["true_mode"]
     plan_error = np.abs(log["desired_state"][:, :2] - log["joint_state"][:, :2]).max()
     assert plan_error > 1.0
+
+
+# Draw 0 of calibration_robustness (seed 2017): geometry within 0.2 mm of the nominal
+# model's, encoder zeros within 0.05°. Along the joints of the robot's crossing the model's
+# locus margin stays above 0.3 mm: its 1/κ gate never restarts the test, and at the second
+# crossing the evidence of the leg before it (the unplanned mode by then) declares the
+# crossing failed before its window ends, though the robot crossed.
+CALIBRATION_ERROR = """
+robot: {base_joints: [[-0.05906915650010897, -2.3233419161650917e-05],
+                      [0.05905769403447004, 0.00017790178699189746]],
+        proximal_lengths: [0.08993390506962798, 0.08989180825574883],
+        distal_lengths: [0.09004342589514416, 0.08981236505863562]}
+sensors: {encoder_counts_per_revolution: 131072,
+          encoder_offsets: [-3.67068276402704e-05, 0.0004615062645033078]}
+supervisor: {validation: true}
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("uncertainty, wrong", [
+    ("{}", True),
+    ("{geometry: 0.0002, encoder_offset: 0.000872665}", False),
+])
+def test_declared_calibration_bounds_keep_the_validator_right(uncertainty, wrong):
+    """With the calibration bounds declared, samples whose model margin is within their
+    tolerance restart the test (the robot may be on its own locus there) and both
+    crossings are validated with the true mode within 50 ms; without them the second is
+    declared failed with the wrong mode."""
+    metrics = simulate(load_scenario_file(
+        text=CALIBRATION_ERROR + "controller: {model_robot: {}, uncertainty: "
+        + uncertainty + "}\n")).metrics
+    records = metrics["crossing_validation"]
+    assert [r["true_mode"] for r in records] == [r["planned_mode"] for r in records]
+    if wrong:
+        assert records[1]["validated_mode"] != records[1]["true_mode"]
+    else:
+        assert all(r["validated_mode"] == r["true_mode"] for r in records)
+        assert all(0.0 < r["latency_s"] <= 0.05 for r in records)

@@ -2,6 +2,7 @@
 marginal likelihood, its SPRT, and the cases where the kinematic guess is wrong."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,7 +20,11 @@ from models.estimation.crossing_validation import (
     second_difference_weights,
     wald_threshold,
 )
-from models.estimation.forward_geometry import quantize_angles
+from models.estimation.forward_geometry import (
+    branch_separation_at_margin,
+    locus_margin_tolerance,
+    quantize_angles,
+)
 from models.mechanisms.five_bar import FiveBar
 
 ROBOT = FiveBar.paper_prototype()
@@ -345,3 +350,74 @@ def test_early_failure_fires_once_the_locus_is_out_of_reach_and_never_on_a_cross
     verdicts, ticks = _run_validator(across, (0.05, 0.5), -1, bound)
     assert not verdicts[0][3] and verdicts[0][0] == -1
     assert np.all(ticks[ticks[:, 0] < 0.5, 1] == 0)
+
+
+def _perturbed(robot, rng, geometry):
+    """``robot`` with each base-joint coordinate and link length moved within ±geometry."""
+    def moved(values):
+        return tuple(float(v) + rng.uniform(-geometry, geometry) for v in values)
+
+    return replace(robot, base_joints=tuple(moved(a) for a in robot.base_joints),
+                   proximal_lengths=moved(robot.proximal_lengths),
+                   distal_lengths=moved(robot.distal_lengths))
+
+
+@pytest.mark.parametrize("geometry, offset", [(2e-4, 0.0), (0.0, math.radians(0.05)),
+                                              (2e-4, math.radians(0.05)), (1e-3, 2e-3)])
+def test_locus_margin_tolerance_bounds_every_calibration_error_in_its_box(geometry, offset):
+    """(G): for robots drawn in the box and encoder zeros within ±offset, the true margin at
+    the true angles never differs from the model's at the measured ones by more than the
+    bound, at points of the workspace and on the model's locus (oracle: sampling); the
+    bound is not loose by more than a few times the worst draw."""
+    rng = np.random.default_rng(7)
+    tolerance = locus_margin_tolerance(ROBOT, geometry=geometry, encoder_offset=offset)
+    locus = np.concatenate([np.asarray(p) for p in ROBOT.type2_locus(200)])[::10]
+    points = [(0.03, 0.06), (-0.02, 0.12), (0.0, 0.15)] + [
+        tuple(x) for x in locus if ROBOT.is_reachable(x)]
+    measured = np.array([ROBOT.inverse_geometry(x) for x in points])
+    worst = 0.0
+    for _ in range(200):
+        true_robot = _perturbed(ROBOT, rng, geometry)
+        true_angles = measured - rng.uniform(-offset, offset, size=2)
+        change = np.abs(locus_margin(true_robot, true_angles) - locus_margin(ROBOT, measured))
+        worst = max(worst, float(change.max()))
+    assert worst <= tolerance
+    assert worst > tolerance / 4.0
+
+
+def test_locus_margin_tolerance_of_the_distal_lengths_is_exact():
+    """Lengthening both distal links by g changes the aligned side's margin by exactly 2g
+    (the part ``2g`` of (G)), and nothing is tolerated without an error."""
+    g = 2e-4
+    q = ROBOT.inverse_geometry((0.0, 0.12))
+    longer = replace(ROBOT, distal_lengths=tuple(v + g for v in ROBOT.distal_lengths))
+    assert locus_margin(longer, q) - locus_margin(ROBOT, q) == pytest.approx(2 * g, abs=1e-15)
+    assert locus_margin_tolerance(ROBOT, geometry=0.0, encoder_offset=0.0) == 0.0
+    with pytest.raises(ValueError, match="must be ≥ 0"):
+        locus_margin_tolerance(ROBOT, geometry=-1e-4, encoder_offset=0.0)
+
+
+@pytest.mark.parametrize("x", [(0.03, 0.06), (-0.02, 0.12), (0.0, 0.15), (0.04, 0.1)])
+def test_branch_separation_at_margin_is_the_forward_geometrys(x):
+    """Two routes: the separation of the two forward-geometry solutions at joints whose
+    margin is δ, and the triangle of sides l2₁, l2₂, l2₁ + l2₂ − δ; 0 on the locus."""
+    q = ROBOT.inverse_geometry(x)
+    x_plus, x_minus, _ = ROBOT.forward_geometry_branches(q)
+    assert branch_separation_at_margin(ROBOT, locus_margin(ROBOT, q)) == pytest.approx(
+        float(np.linalg.norm(x_plus - x_minus)), abs=1e-12)
+    assert branch_separation_at_margin(ROBOT, 0.0) == 0.0
+
+
+def test_a_margin_within_the_calibration_tolerance_may_be_the_robots_locus():
+    """Eq. (8) with a tolerance: joints at rest 1 mm of margin away cannot reach the
+    model's locus, but may be on the robot's when the model's margin is uncertain by more;
+    a negative tolerance is refused."""
+    q = ROBOT.inverse_geometry((0.0, 0.12))
+    margin = locus_margin(ROBOT, q)
+    assert margin > 1e-3
+    kwargs = dict(horizon=0.01, acceleration_bound=1.0, period=1e-3)
+    assert not locus_reachable(ROBOT, q, np.zeros(2), **kwargs)
+    assert not locus_reachable(ROBOT, q, np.zeros(2), margin_tolerance=0.5 * margin, **kwargs)
+    assert locus_reachable(ROBOT, q, np.zeros(2), margin_tolerance=1.01 * margin, **kwargs)
+    with pytest.raises(ValueError, match="locus_tolerance must be ≥ 0 m"):
+        ValidationSettings(locus_tolerance=-1e-4)

@@ -12,7 +12,9 @@ seed: 2017
 runs: 100
 base_scenario_file: paper.yaml
 base_scenario:
-  controller: {model_robot: {}}
+  # the calibration bounds the campaign draws within, declared to the controller (the
+  # estimator widens its ambiguity distance to the branch separation they allow)
+  controller: {model_robot: {}, uncertainty: {geometry: 0.0002, encoder_offset: 0.000872665}}
   sensors: {encoder_counts_per_revolution: 131072}
 kinds: [robust]
 random:
