@@ -2,7 +2,7 @@
 formula of :mod:`models.control.thresholds` instead of trial.
 
     python -m diagrams.thresholds [--scenario FILE.yaml] [--set KEY=VALUE ...]
-                                  [--kind robust|robust_tracking] [--coast-kernel]
+                                  [--kind robust|robust_tracking] [--no-coast-kernel]
 
 Prints JSON: ``{"epsilon": {"min", "max", "recommended", "empty"}, "epsilon_s": {...},
 "kind", the budget terms, "crossings": [...]}`` for the five-bar, or ``{"epsilon_p",
@@ -31,8 +31,11 @@ def main(argv=None) -> int:
                         help="override one key (repeatable)")
     parser.add_argument("--kind", choices=("robust", "robust_tracking"), default=None,
                         help="the law to select for (default: the scenario's)")
-    parser.add_argument("--coast-kernel", action="store_true",
-                        help="five-bar: add (C), the kernel error coasting through the band")
+    parser.add_argument("--coast-kernel", action=argparse.BooleanOptionalAction, default=True,
+                        help="five-bar: (T1) on the corners of the declared box with (C), "
+                             "the platform coasting through the window, and (E), the "
+                             "least predicted error (default); --no-coast-kernel: the "
+                             "closed-loop box (U) and the geometric mean")
     args = parser.parse_args(argv)
     try:
         scenario = load_scenario_file(args.scenario, overrides=args.set)

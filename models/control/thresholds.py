@@ -32,7 +32,9 @@ depends on ``ε`` through ``e2`` (the estimator) and on where the band is (the e
 there), so the tool evaluates the law itself
 (:func:`band_peak_torque`): at the instants where the plan's ``r`` passes
 ``f · 2ε`` (:data:`BAND_POINTS`, ``f`` from 0.6 to 2: the seen state may be ahead of or
-behind the plan), for every sign of each joint's angle and rate error, the state the
+behind the plan), for each corner of the declared box (below, with (C) and (W); with
+``coast_kernel=False``, every sign of each joint's angle and rate error of the box (U)
+instead), each angle and rate then off by ``±`` an encoder count, the state the
 controller would see (forward-geometry branch nearest the plan, ``ẋ`` blended by ``σ`` as
 :class:`blocks.state_estimator.FiveBarStateEstimator` does) and the command
 ``u = q̈_d + Kp(q_d − q) + Kd(q̇_d − q̇)`` formed from the plan, and requires
@@ -80,36 +82,44 @@ component along ``u2ᵀB`` (the one the feedback does not correct) adds to (U) a
 side of the band. Negligible for ``robust_tracking`` (share projection), a few mrad for
 the paper's law.
 
-(C) **The kernel error coasting through the band** (opt-in, ``coast_kernel``; measured
-too conservative to be the default, see below). The first-order loop closure ties the
-joints' error along the unit kernel row ``k̂ = u2ᵀB/|u2ᵀB|`` to the platform's error
-``P`` along ``v2``: ``k̂·δq = −e2 v2ᵀδx/|u2ᵀB|``, so with ``e2`` passing linearly through
-0 at the crossing (``e2 ∝ ṡ τ``, ``τ = t − t_s``) ``e_k = ṡ τ P``. Inside the window the
-platform's motion along ``v2`` is neither actuated (``J_T2ᵀ`` loses rank) nor fed back
-(``σ σ_s = 0``): ``P̈ = 0``, and ``ë_k = 2ṡṖ`` is a constant acceleration set by the state
-at the band's entry — a double integrator, not the closed loop (U) assumes. In the band
-the law's kernel feedback is scaled by ``g = σ σ_s``:
+(C) **The platform coasting through the window.** Inside the window the platform's
+motion along the kernel direction ``v2`` of ``A`` is neither actuated (``J_T2ᵀ`` loses
+rank) nor fed back (``σ σ_s = 0``): its error ``P = v2ᵀ(x − x_d)`` coasts, ``P̈ = 0``,
+from its state at the band's entry (``r = 2ε`` before the crossing, ``t_in``), where (U)
+still holds. The joints see it through the loop closure to second order: with ``A``'s
+rows ``(x − E_i)ᵀ`` the constraint ``½|x − E_i|² = ½ l2_i²`` has the Hessian ``I`` in
+``x``, so along ``v2`` and projected on ``u2``
 
-    ``ë_k = (1 − g) (2ė_k/τ − 2e_k/τ²) − g (Kd ė_k + Kp e_k)``            (C)
+    ``D e_k = e2 P + ½ c P²,   D = |u2ᵀB|,  c = u2·(1, 1)``                (C)
 
-(``g = 1`` the outer loop, ``g = 0`` the coasting platform), integrated from the entry
-``τ_in = −2ε/ṙ`` (:func:`kernel_transition`) for each parameter's response of (U) and
-replacing its kernel component inside ``|τ| ≤ 2ε/ṙ`` (:func:`coasted_kernel_error`).
-Closed forms: with ``g = 0`` throughout, ``e_k(τ) = (τ/τ_in)(e_in + (ė_in − e_in/τ_in)
-(τ − τ_in))``; at the symmetric exit ``e_k = −3 e_in + 2 τ_in ė_in`` and
-``ė_k = 4 e_in/τ_in − 3 ė_in``. Measured: on the worst draw of ``epsilon_sweep`` at
-``ε = 0.065`` (draw 0, second crossing) the joints' error along ``k̂`` does grow at a
-constant 8.7-10.8 rad/s² through the window (from 0.11 to 0.51 rad/s; 3.29 N·m at
-``1/κ = 0.123``), with the nominal model and the same delay it does not (0.5 mrad), and
-``robust_tracking`` without adaptation and delay prediction shows the same growth: the
-mechanism is the unadapted model error's state at the band's entry coasting, not the
-projection. But (C) started from that draw's measured entry state overshoots the
-measured exit by about 1.5×, and from (U)'s worst-case entry it puts ``ε_min`` at 0.109
-(paper) and 0.083 (second trajectory) for the paper's law — inside the swept success
-ranges ([0.075, 0.2] and [0.075, 0.15]) but covering 25 % and 52 % of them — and raises
-``robust_tracking``'s to 0.062 and 0.054 (coverage 54 % and 48 %). Evaluating the kernel
-part coherently (each parameter's ``e_k`` and ``ė_k`` together, the zonotope of their
-signs) instead of per joint made it worse (0.126, 0.094).
+with ``e_k = k̂·(q_d − q)`` the joints' error along the unit kernel row
+``k̂ = u2ᵀB/D``, ``e2 = u2ᵀ A v2`` signed (``u2``, ``v2`` oriented continuously along the
+plan, so ``e2`` changes sign at the crossing) and ``P = P_in + Ṗ_in (t − t_in)``
+(:func:`coasted_corner_errors`; ``P_in``, ``Ṗ_in`` from (U)'s ``e_k``, ``ė_k`` at
+``t_in`` through the linear part). After the band's exit the outer loop takes the
+excess over (U) back with its free response. Both matter: near the crossing ``e2 → 0``
+and ``½ c P²`` carries ``e_k``; the plan's ``e2``, ``D`` and ``c`` change along the
+window (``D`` by 16 % on the paper's second crossing). Measured on the worst corner of
+the box (model scales 1.1, 0.9, 1.1 and friction 0.8, ideal encoders, ε = 0.09, the
+paper's second crossing): ``P`` grows at a constant 44 mm/s from 1.9 to 7.2 mm and the
+joints' ``u2ᵀB δq`` follows (C) to 2-5 % where the first-order relation ``e2 P`` is off by
+up to a factor 2. The first version of (C) linearized ``e2 = ṡ τ`` and held ``D``: it
+overshot the measured exit rate by 1.3-1.5×.
+
+(C) depends on the signs of the parameters' errors together, so (T1) is evaluated on the
+corners of the declared box as the model can be wrong: each proximal inertia, the
+platform's mass and one friction scale for both joints (``model_scale``), each at ±its
+bound (16 corners), each with its (U) outside the window, (C) inside and after it, and
+the window's own error (W) (the robot's acceleration ``M⁻¹(τ_ε − τ*)`` builds
+``q − q_d``). Checked against the closed loop on those 16 corners, with 2^17-count
+encoders and one sample of delay (``tests/models/test_thresholds.py``): the paper's law
+keeps every corner within 3 N·m from ε = 0.09 on the paper's plan (one corner over at
+0.085, five at 0.08) and 0.08 on the second trajectory (three over at 0.075), where the
+tool gives 0.092 and 0.082; ``robust_tracking`` keeps all 32 (delay 0 and 1) at 0.042,
+where the tool gives 0.046. The box (U) with independent signs per joint, angle and rate
+(``coast_kernel=False``, the previous default) gave 0.064 and 0.058 for the paper's law:
+below the swept transition, because it has the loop correct the kernel error inside the
+window.
 
 **Upper end — the error of the kernel-free model over the window it opens (T2).** On
 the plan (``u = q̈_d``, no feedback) the law with threshold ``ε`` differs from ``τ*`` only
@@ -130,19 +140,24 @@ rate ``ṙ``, so the window ``r < 2ε`` lasts ``4ε/ṙ``:
 
     ``ε_max = min(ε_max(T2), ṙ T_s / 4)``                               (T3)
 
-**Recommended** value: the geometric mean ``sqrt(ε_min ε_max)``, the point farthest from
-both ends in ratio. An empty interval (``ε_min ≥ ε_max``) is reported as such, with the
+**Recommended** value (E): the admissible ``ε`` with the least predicted worst-case joint
+error, the largest ``|q_d − q|`` over the corners of (C) near every crossing, compared on
+:data:`RECOMMENDATION_POINTS` log-spaced values of the interval (``predicted_error`` in
+the result). A longer window lets the platform coast longer, so on the shipped plans it
+grows with ``ε`` and the recommendation is ``ε_min``; the torque bound there is the
+worst corner's, 2-9 % above the closed loop's on the paper's plans (see (C)). The swept
+errors agree: on ``second_crossing.yaml`` the paper's law's median max joint error is 7.0
+mrad at ε = 0.075 and 14.9 at 0.1, so the geometric mean of the ends (the previous rule)
+cost twice the best. With ``coast_kernel=False`` the recommendation is that geometric
+mean. An empty interval (``ε_min ≥ ε_max``) is reported as such, with the
 recommendation at ``ε_min`` (the torque bound is the hard one).
 
 **Validity, measured** (20 perturbed draws of ``epsilon_sweep`` /
 ``second_crossing_epsilon_sweep``, the tool given the draws' worst sensors, 2^17 counts
-and one sample of delay; success = crossing as planned with peak torque ≤ 3 N·m): for
-``robust_tracking`` the predicted ``ε_min`` lies in the swept success range on both
-trajectories (paper 0.051 against a swept transition between 0.04 and 0.05; second
-trajectory 0.044 against 0.03-0.04); for the paper's law it is low (0.064 and 0.058
-against a transition between 0.065 and 0.075 on both trajectories): the error that builds inside
-its window under model error (up to 16 mrad and 0.3 rad/s at the exit on the worst draws)
-is larger than (U) + (W) account for.
+and one sample of delay; success = crossing as planned with peak torque ≤ 3 N·m): see
+the README's table (the intervals lie inside the swept success ranges and cover half of
+them or more; the recommended values run through the 100 draws of the robustness
+campaigns).
 
 **LPJTS** (:func:`lpjts_thresholds`): the same bounds on ``|ρ|`` [m], ``Jd``'s singular
 value ``|ρ|`` in place of ``e2`` (the classical ``θ̈ = u⊥·e/ρ`` and the projection's
@@ -181,6 +196,8 @@ DEFAULT_TORQUE_LIMIT = 3.0
 #: Plan time [s] added before and after each planned crossing window for the bounds (a
 #: large ε opens a window r < 2ε longer than the planned one).
 WINDOW_MARGIN = 0.2
+#: Points of the admissible interval, log-spaced, where (E) compares the predicted error.
+RECOMMENDATION_POINTS = 9
 #: Search range of the thresholds (the σ transition needs 0 < ε < 0.5).
 SEARCH_RANGE = (1e-3, 0.49)
 
@@ -203,9 +220,9 @@ class LoopSpecification:
     adaptation_gain: float = 0.0
     error_filter: float | None = None
     learning_margin: float | None = None
-    #: Apply (C), the kernel error coasting through the band (off by default: measured
-    #: too conservative, see the module docstring).
-    coast_kernel: bool = False
+    #: Apply (C) on the corners of the declared box (the default); ``False``: the
+    #: closed-loop (U) with independent signs per joint, angle and rate.
+    coast_kernel: bool = True
 
     @property
     def natural_frequency(self) -> float:
@@ -436,71 +453,61 @@ def parameter_accelerations(regressor, mobility, residual) -> np.ndarray:
     return np.einsum("nij,njk,nkl->nil", mobility, regressor, residual)
 
 
-def kernel_transition(taus, *, eps: float, rate: float, gains: JointGains,
-                      dt: float = 2e-5) -> np.ndarray:
-    """``Φ(τ)`` (rows ``(n, 2, 2)``) of (C): the map from the kernel error's state
-    ``(e_k, ė_k)`` at the band's entry (``r = 2ε``, ``τ_in = −2ε/ṙ`` before the crossing)
-    to its state at ``τ`` (``taus`` [s] from the crossing, ``τ_in ≤ τ ≤ −τ_in``; identity
-    before ``τ_in``). With ``e_k = ṡ τ P`` (``P`` the platform's error along ``v2``) and
-    ``g = σ σ_s`` at ``r = ṙ|τ|``:
-    ``τ P̈ = g (−2Ṗ − Kd (P + τṖ) − Kp τ P)`` (``g = 1``: ``ë_k + Kd ė_k + Kp e_k = 0``;
-    ``g = 0``: ``P̈ = 0``, the platform coasts), stepped semi-implicitly over ``dt``."""
-    from models.control.generic import proximity_blend_kernel
+def coasted_corner_errors(times, responses, rates, frame, *, crossing_time: float,
+                          eps: float, rate: float, gains: JointGains, weights):
+    """(C): the joints' error ``e = q_d − q`` and its rate [rad, rad/s], rows
+    ``(corners, n, 2)``, for each corner ``w`` of the declared box (``weights`` rows, the
+    signed relative parameter errors), from the per-parameter responses ``(e_p, ė_p)`` of
+    (U) (rows ``(n, 2, 5)``): ``e = Σ_p w_p e_p`` except that from the band's entry
+    ``t_in`` (``r = 2ε`` before the crossing) to its exit ``t_out`` the component along the
+    unit kernel row ``k̂`` is the coasting platform's,
 
-    taus = np.asarray(taus, float)
-    kp, kd = gains.kp, gains.kd
-    start = -2.0 * eps / rate
-    end = float(max(taus.max(), start))
-    # Two initial states, (e, ė) = (1, 0) and (0, 1): P = e/τ, Ṗ = (ė − P)/τ.
-    p = [1.0 / start, 0.0]
-    v = [(0.0 - p[0]) / start, (1.0 - p[1]) / start]
-    steps = int(math.ceil((end - start) / dt)) + 1
-    grid = start + dt * np.arange(steps)
-    states = np.empty((steps, 2, 2))
-    for i, tau in enumerate(grid):
-        g = proximity_blend_kernel(rate * abs(tau), eps) ** 2
-        for j in (0, 1):
-            states[i, 0, j] = tau * p[j]
-            states[i, 1, j] = p[j] + tau * v[j]
-            if g > 0.0:
-                v[j] += dt * g * (-2.0 * v[j] / tau - kd * p[j] / tau - kd * v[j] - kp * p[j])
-            p[j] += dt * v[j]
-    out = np.empty((len(taus), 2, 2))
-    for a in (0, 1):
-        for b in (0, 1):
-            out[:, a, b] = np.interp(taus, grid, states[:, a, b])
-    out[taus < start] = np.eye(2)
-    return out
+        ``D e_k = e2 P + ½ c P²,   P = P_in + Ṗ_in (t − t_in)``
 
-
-def coasted_kernel_error(times, responses, rates, rows, *, crossing_time: float,
-                         eps: float, rate: float, gains: JointGains):
-    """(C) applied to the per-parameter responses ``(e_p, ė_p)`` of (U) (rows
-    ``(n, 2, 5)``): inside ``|τ| ≤ 2ε/ṙ`` their component along the unit kernel row
-    ``k̂ = u2ᵀB/|u2ᵀB|`` (``rows``, ``(n, 2)``) is replaced by the free evolution
-    :func:`kernel_transition` of its value at the band's entry; returns the modified
-    copies (the component across ``k̂``, which the feedback still corrects, is kept)."""
+    (``P_in``, ``Ṗ_in`` from the entry state through the linear part), and after the exit
+    the outer loop's free response from the excess it leaves at ``t_out``. ``frame``: the
+    plan's ``rows`` ``k̂`` (n, 2), ``D = |u2ᵀB|`` [m²], the signed ``e2 = u2ᵀ A v2`` [m] and
+    ``c = u2·(1, 1)`` (n,), ``u2`` and ``v2`` oriented continuously along the plan."""
     times = np.asarray(times, float)
-    e, e_dot = np.array(responses, float), np.array(rates, float)
+    e, e_dot = np.asarray(responses, float), np.asarray(rates, float)
+    w = np.asarray(weights, float)
+    rows, D, e2, c = (np.asarray(frame[k], float) for k in ("rows", "D", "e2", "c"))
+    E = np.einsum("npk,ck->cnp", e, w)
+    V = np.einsum("npk,ck->cnp", e_dot, w)
+    n = len(times)
     span = 2.0 * eps / rate
-    inside = np.nonzero(np.abs(times - crossing_time) <= span)[0]
-    if len(inside) == 0:
-        return e, e_dot
-    t_in = crossing_time - span
-    k_in = np.array([np.interp(t_in, times, rows[:, j]) for j in (0, 1)])
-    k_in /= np.linalg.norm(k_in)
-    e_in = np.array([[np.interp(t_in, times, e[:, j, p]) for p in range(e.shape[2])]
-                     for j in (0, 1)])
-    v_in = np.array([[np.interp(t_in, times, e_dot[:, j, p]) for p in range(e.shape[2])]
-                     for j in (0, 1)])
-    state_in = np.stack([k_in @ e_in, k_in @ v_in])  # (2, parameters)
-    phi = kernel_transition(times[inside] - crossing_time, eps=eps, rate=rate, gains=gains)
-    coasted = np.einsum("nab,bp->nap", phi, state_in)
-    k = rows[inside]
-    for target, index in ((e, 0), (e_dot, 1)):
-        along = np.einsum("nj,njp->np", k, target[inside])
-        target[inside] += k[:, :, None] * (coasted[:, index, :] - along)[:, None, :]
-    return e, e_dot
+    first = int(np.searchsorted(times, crossing_time - span))
+    last = int(np.searchsorted(times, crossing_time + span, side="right")) - 1
+    if first >= n or last <= first:
+        return E, V
+    dt = float(times[1] - times[0])
+    e2_rate, D_rate = np.gradient(e2, dt), np.gradient(D, dt)
+    along = np.einsum("nj,cnj->cn", rows, E)              # k̂·e per corner
+    along_rate = np.einsum("nj,cnj->cn", rows, V)
+    N_in = D[first] * along[:, first]
+    N_rate_in = D[first] * along_rate[:, first] + D_rate[first] * along[:, first]
+    P_in = N_in / e2[first]
+    P_rate = (N_rate_in - e2_rate[first] * P_in) / e2[first]
+    window = np.arange(first, last + 1)
+    P = P_in[:, None] + (times[window] - times[first])[None, :] * P_rate[:, None]
+    N = e2[window] * P + 0.5 * c[window] * P**2
+    N_rate = e2_rate[window] * P + (e2[window] + c[window] * P) * P_rate[:, None]
+    coasted = N / D[window]
+    coasted_rate = N_rate / D[window] - N * D_rate[window] / D[window] ** 2
+    k = rows[window]
+    E[:, window] += k[None] * (coasted - along[:, window])[:, :, None]
+    V[:, window] += k[None] * (coasted_rate - along_rate[:, window])[:, :, None]
+    later = np.arange(last + 1, n)
+    if len(later):
+        lag = times[later] - times[last]
+        h, h_dot = impulse_response(lag, gains), impulse_response_rate(lag, gains)
+        excess = coasted[:, -1] - along[:, last]
+        excess_rate = coasted_rate[:, -1] - along_rate[:, last]
+        decay = np.outer(excess, h_dot + gains.kd * h) + np.outer(excess_rate, h)
+        decay_rate = np.outer(excess, -gains.kp * h) + np.outer(excess_rate, h_dot)
+        E[:, later] += rows[later][None] * decay[:, :, None]
+        V[:, later] += rows[later][None] * decay_rate[:, :, None]
+    return E, V
 
 
 def _plan_samples(trajectory, times):
@@ -583,6 +590,42 @@ def band_peak_torque(*, robot, model, kind, trajectory, instants, times, eps,
     return worst
 
 
+def band_peak_torque_corners(*, robot, model, kind, trajectory, instants, times, eps,
+                             spec: LoopSpecification, errors, rates, smoothing) -> float:
+    """(T1) on signed errors: as :func:`band_peak_torque`, the seen joints the plan's (one
+    delay earlier unless predicted) minus each corner's ``e = q_d − q`` and its rate
+    (``errors``, ``rates``: rows ``(corners, n, 2)`` on ``times``), each rate then off by
+    ``±Δ/T`` (both signs per joint) and each angle by ``Δ/2`` away from the plan (the
+    count is a fraction of a percent of the corners' angle errors)."""
+    kp, kd = spec.gains.kp, spec.gains.kd
+    period = spec.period if spec.period > 0.0 else 1e-3
+    lag, rate_lag = spec.measurement_lags()
+    rate_noise = np.array(list(itertools.product((-1.0, 1.0), repeat=2))) * (
+        spec.count / period)
+    dt = float(times[1] - times[0])
+    worst = 0.0
+    for t in instants:
+        _, x_dot_d, _, q_d, q_dot_d, q_ddot_d = trajectory.references(t)
+        x_seen, _, _, q_seen, _, _ = trajectory.references(t - lag)
+        q_dot_seen = trajectory.references(t - rate_lag)[4]
+        i = min(max(int((t - times[0]) // dt), 0), len(times) - 2)
+        f = (t - times[i]) / dt
+        e_now = (1.0 - f) * errors[:, i] + f * errors[:, i + 1]
+        v_now = (1.0 - f) * rates[:, i] + f * rates[:, i + 1]
+        for e, v in zip(e_now, v_now, strict=True):
+            q = q_seen - e - np.sign(e) * (0.5 * spec.count)
+            for offset in rate_noise:
+                q_dot = q_dot_seen - v + offset
+                x = select_branch(robot, q, x_seen).position
+                x_dot, _ = end_effector_velocity_estimate(robot, x, q, q_dot, x_dot_d, eps)
+                u = q_ddot_d + kp * (q_d - q) + kd * (q_dot_d - q_dot)
+                tau = five_bar_torque(model, kind=kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot,
+                                      u=u, q_dot_d=q_dot_d, epsilon=eps, epsilon_s=eps,
+                                      friction_smoothing_velocity=smoothing).torque
+                worst = max(worst, float(np.abs(tau).max()))
+    return worst
+
+
 def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind: str,
                      friction_smoothing_velocity=None) -> dict:
     """The interval of (T1)-(T3) for the five-bar plan ``trajectory`` of ``robot``
@@ -597,15 +640,24 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
     times = np.arange(0.0, trajectory.duration, period)
     samples = _plan_samples(trajectory, times)
     mobility, regressor, exact_all, r, kernel, rows = [], [], [], [], [], []
+    frame = {"D": [], "e2": [], "c": []}
+    v2_previous = None
     for s in samples:
         A, B = robot.kinematic_matrices(s[0], s[3])
         mobility.append(joint_mobility(A, B, z, m))
-        U, singular, _ = np.linalg.svd(A)
+        U, singular, Vt = np.linalg.svd(A)
         r.append(singular[1] / singular[0])
-        row = U[:, 1] @ B  # u2ᵀB: the joint direction the projection leaves open loop
-        row = row / np.linalg.norm(row)
+        u2, v2 = U[:, 1], Vt[1]
+        row = u2 @ B  # u2ᵀB: the joint direction the projection leaves open loop
         if rows and row @ rows[-1] < 0.0:  # one orientation along the plan (for (C))
-            row = -row
+            u2, row = -u2, -row
+        if v2_previous is not None and v2 @ v2_previous < 0.0:
+            v2 = -v2
+        v2_previous = v2
+        frame["D"].append(float(np.linalg.norm(row)))
+        frame["e2"].append(float(u2 @ A @ v2))
+        frame["c"].append(float(u2.sum()))
+        row = row / np.linalg.norm(row)
         rows.append(row)
         kernel.append(np.outer(row, row))
         Y, exact = _regressor(model, s, smoothing, z)
@@ -613,6 +665,7 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
         exact_all.append(exact)
     mobility, regressor, r = np.array(mobility), np.array(regressor), np.array(r)
     kernel, rows = np.array(kernel), np.array(rows)
+    frame = {"rows": rows, **{k: np.array(v) for k, v in frame.items()}}
     bounds = np.asarray(spec.uncertainty.correction_bounds(), float)
     # e_b of (T2): the error the declared uncertainty costs at its worst instant.
     u = spec.uncertainty
@@ -621,6 +674,11 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
     e_b = float(np.abs(np.einsum("nij,nj->ni", mobility, uncertain)).max()) / (wn * wn) \
         + 0.5 * spec.count
     planned = float(np.abs(np.array(exact_all)).max())
+    # The corners of the declared box as the model's scales can be wrong: each proximal
+    # inertia, the platform's mass and one friction scale for both joints
+    # (``model_scale.friction``), each at ±its bound.
+    corners = np.array([(a, b, m_, f, f) for a, b, m_, f in
+                        itertools.product((-1.0, 1.0), repeat=4)]) * bounds
     adapts = spec.adaptation_gain > 0.0
     cache: dict[float, tuple] = {}
 
@@ -638,17 +696,14 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
                 times, parameter_accelerations(regressor, mobility, residual), spec.gains)
         return cache[key]
 
-    def uncertainty_at(eps, crossing_time=None, rate=None):
-        """(U), and with a crossing (C): the kernel component coasted through the band."""
+    def uncertainty_at(eps):
+        """(U) as a box: per joint, the worst sign of each parameter's error."""
         e, e_dot = responses_at(eps)
-        if crossing_time is not None and spec.coast_kernel:
-            e, e_dot = coasted_kernel_error(times, e, e_dot, rows,
-                                            crossing_time=crossing_time, eps=eps, rate=rate,
-                                            gains=spec.gains)
         return np.abs(e) @ bounds, np.abs(e_dot) @ bounds
 
     settle = settling_time(spec.gains)
     lower, upper, details = SEARCH_RANGE[0], SEARCH_RANGE[1], []
+    coasted_errors = []  # per crossing, with (C): ε → the corners' largest joint error
     for crossing in trajectory.crossings:
         lo, hi = crossing.window
         lo, hi = max(0.0, lo - WINDOW_MARGIN), min(trajectory.duration, hi + WINDOW_MARGIN)
@@ -678,7 +733,9 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
 
         def peak_torque(eps, middle=middle, near=near, t_s=crossing.sign_change_time,
                         rate=rate):
-            error, error_rate = uncertainty_at(eps, t_s, rate)
+            if spec.coast_kernel:
+                return coasted_peak_torque(eps, middle=middle, near=near, t_s=t_s, rate=rate)
+            error, error_rate = uncertainty_at(eps)
             # (W): the error the law's dropped torque builds in the window, open loop along
             # u2ᵀB (the feedback acts on the rest).
             window, window_rate = window_profile(eps)
@@ -690,6 +747,32 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
                                     eps=eps, spec=spec, error=error, error_rate=error_rate,
                                     smoothing=smoothing)
 
+        def coasted_corners(eps, *, near=near, t_s=crossing.sign_change_time, rate=rate,
+                            window_profile=window_profile):
+            """Each corner's error and rate with (C) and the window's own error (W): the
+            robot's acceleration ``M⁻¹(τ_ε − τ*)`` builds ``q − q_d``."""
+            e, e_dot = responses_at(eps)
+            errors, rates = coasted_corner_errors(times, e, e_dot, frame, crossing_time=t_s,
+                                                  eps=eps, rate=rate, gains=spec.gains,
+                                                  weights=corners)
+            window, window_rate = window_profile(eps)
+            errors[:, near] -= np.einsum("nij,nj->ni", kernel[near], window)[None]
+            rates[:, near] -= np.einsum("nij,nj->ni", kernel[near], window_rate)[None]
+            return errors, rates
+
+        if spec.coast_kernel:
+            coasted_errors.append(
+                lambda eps, near=near, corners_of=coasted_corners: float(
+                    np.abs(corners_of(eps)[0][:, near]).max()))
+
+        def coasted_peak_torque(eps, *, middle, near, t_s, rate):
+            """(T1) with (C) on each corner of the box."""
+            errors, rates = coasted_corners(eps)
+            return band_peak_torque_corners(
+                robot=robot, model=model, kind=kind, trajectory=trajectory,
+                instants=band_times(times, r, middle, eps), times=times, eps=eps, spec=spec,
+                errors=errors, rates=rates, smoothing=smoothing)
+
         # (T1) between the sampling floor and the upper end: the widest range of ε where
         # the band's torque fits the limit (it can bind at both ends: for the paper's law
         # the window's own error, (W), grows with ε).
@@ -698,7 +781,7 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
             lambda eps: peak_torque(eps) <= spec.torque_limit, floor, eps_max)
         eps_min = max(eps_torque, rate * period)
         eps_max = min(eps_max, eps_torque_max)
-        error, error_rate = uncertainty_at(eps_min, crossing.sign_change_time, rate)
+        error, error_rate = uncertainty_at(eps_min)
         at = middle
         details.append({"time": float(crossing.sign_change_time),
                         "inverse_condition_rate": rate,
@@ -714,12 +797,20 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
                         "peak_torque_at_min_Nm": float(peak_torque(eps_min))})
         lower, upper = max(lower, eps_min), min(upper, eps_max)
     chosen = interval(lower, upper)
+    predicted = None
+    if coasted_errors and not chosen["empty"]:
+        # (E): the admissible ε with the least predicted worst-case joint error.
+        grid = np.geomspace(lower, upper, RECOMMENDATION_POINTS)
+        errors = [max(f(float(eps)) for f in coasted_errors) for eps in grid]
+        best = int(np.argmin(errors))
+        chosen["recommended"] = float(grid[best])
+        predicted = {"epsilon": [float(v) for v in grid], "max_joint_error_rad": errors}
     for d in details:
         d["window_at_recommended_s"] = 4.0 * chosen["recommended"] / d["inverse_condition_rate"]
     return {"epsilon": chosen, "epsilon_s": dict(chosen), "kind": kind,
             "error_budget_rad": e_b, "torque_limit_Nm": spec.torque_limit,
             "planned_peak_torque_Nm": planned, "settling_time_s": settle,
-            "crossings": details}
+            "crossings": details, **({"predicted_error": predicted} if predicted else {})}
 
 
 def _law_torque(model, kind, x, x_dot, q, q_dot, q_ddot, eps, smoothing):
@@ -739,7 +830,7 @@ def _inverse_condition_rate(robot, trajectory, t_s, dt) -> float:
     return float(sum(values) / (2.0 * dt))
 
 
-def loop_specification(setup, *, coast_kernel: bool = False) -> LoopSpecification:
+def loop_specification(setup, *, coast_kernel: bool = True) -> LoopSpecification:
     """The :class:`LoopSpecification` of a validated five-bar setup: its gains, period,
     encoders, whether its law predicts the delay (``robust_tracking`` with
     ``tracking.predict_delay``), its adaptation (``robust_tracking``: γ, λ and where it
@@ -762,10 +853,11 @@ def loop_specification(setup, *, coast_kernel: bool = False) -> LoopSpecificatio
         coast_kernel=coast_kernel)
 
 
-def select_thresholds(setup, *, coast_kernel: bool = False) -> dict:
-    """(T1)-(T3) for a validated five-bar setup (:meth:`Scenario.validate`), for its law
-    (``robust`` unless the scenario's kind is ``robust_tracking``); ``coast_kernel``: with
-    (C)."""
+def select_thresholds(setup, *, coast_kernel: bool = True) -> dict:
+    """(T1)-(T3) and (E) for a validated five-bar setup (:meth:`Scenario.validate`), for its
+    law (``robust`` unless the scenario's kind is ``robust_tracking``); ``coast_kernel``
+    ``False``: (T1) on the closed-loop box (U) instead of the corners with (C), and the
+    geometric-mean recommendation."""
     kind = "robust_tracking" if setup.controller.kind == "robust_tracking" else "robust"
     spec = loop_specification(setup, coast_kernel=coast_kernel)
     return type2_thresholds(robot=setup.robot, model=setup.controller_model,
@@ -786,7 +878,8 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
     proximal inertias, the friction and the rest of the plan's torque). (T2): the error
     the plan's dropped torque builds open loop in the window ``|ρ| < 2ε`` through the
     slotted robot's mobility (:func:`slot_joint_mobility`) against ``e_b``. (T3): the
-    window lasts ``4ε/|ρ̇(t_s)|`` ≤ the settling time.
+    window lasts ``4ε/|ρ̇(t_s)|`` ≤ the settling time. (E): the recommendation is the
+    admissible ``ε`` with the least predicted error, (U) at the crossing plus (W).
     """
     from_setup = setup.scenario.controller
     robot, model, arch = setup.robot, setup.controller_model, setup.trajectory
@@ -841,12 +934,16 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
                for t in grid]
     inside_of = rho[window]
 
-    def small_enough(eps):
+    def window_error(eps):
+        """(W) of the plan's dropped torque, open loop in the window ``|ρ| < 2ε``."""
         law = np.array([_planned_slot_torque(model, p, v, a, eps, projection)
                         for p, v, a in plan])
         acceleration = np.array([w @ d for w, d in zip(weights, law - exact[window],
                                                         strict=True)])
-        return open_loop_window_error(grid, acceleration, inside_of < 2.0 * eps) <= e_b
+        return open_loop_window_error(grid, acceleration, inside_of < 2.0 * eps)
+
+    def small_enough(eps):
+        return window_error(eps) <= e_b
 
     eps_plan = _bisect_log(small_enough, 1e-5, 0.049, iterations=16)
     settle = settling_time(spec.gains)
@@ -864,7 +961,15 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
     eps_min = max(eps_torque, rho_rate * period)
     eps_max = min(eps_max, eps_torque_max)
     chosen = interval(eps_min, eps_max)
+    predicted = None
+    if not chosen["empty"]:
+        # (E): the least predicted error, (U) at the crossing plus the window's (W).
+        candidates = np.geomspace(eps_min, eps_max, RECOMMENDATION_POINTS)
+        errors = [float(error[middle].max()) + window_error(float(eps)) for eps in candidates]
+        chosen["recommended"] = float(candidates[int(np.argmin(errors))])
+        predicted = {"epsilon": [float(v) for v in candidates], "max_joint_error_rad": errors}
     return {"epsilon_p": chosen, "epsilon_s": dict(chosen), "unit": "m",
+            **({"predicted_error": predicted} if predicted else {}),
             "projection": projection, "error_budget_rad": e_b,
             "torque_limit_Nm": spec.torque_limit, "settling_time_s": settle,
             "crossing": {"time": float(t_s), "rho_rate_m_s": rho_rate,

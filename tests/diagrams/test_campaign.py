@@ -67,13 +67,14 @@ base_scenario:
 SHIPPED_EXPECTED = {
     "smoke": (5, 2, ["robust", "classical"], "five_bar"),
     "paper_robustness": (100, 1, ["robust", "classical", "pd"], "five_bar"),
-    "epsilon_sweep": (20, 12, ["robust"], "five_bar"),
+    "epsilon_sweep": (20, 14, ["robust"], "five_bar"),
     "controller_comparison": (100, 1, ["robust", "tvlqr", "pd", "classical"], "five_bar"),
     "lpjts_robustness": (30, 1, ["robust", "classical"], "slotted_five_bar"),
     "calibration_robustness": (100, 1, ["robust"], "five_bar"),
     "crossing_validation": (30, 8, ["robust"], "five_bar"),  # 2 bases × 2 ε × 2 ω
+    "calibration_validation": (30, 8, ["robust"], "five_bar"),
     "second_crossing_robustness": (100, 1, ["robust", "robust_tracking"], "five_bar"),
-    "second_crossing_epsilon_sweep": (20, 12, ["robust"], "five_bar"),
+    "second_crossing_epsilon_sweep": (20, 14, ["robust"], "five_bar"),
     "lpjts_epsilon_sweep": (20, 9, ["robust"], "slotted_five_bar"),
 }
 

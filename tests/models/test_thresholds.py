@@ -22,13 +22,12 @@ from models.control.thresholds import (
     adaptation_residual,
     admissible_range,
     band_peak_torque,
-    coasted_kernel_error,
+    coasted_corner_errors,
     error_response,
     impulse_response,
     impulse_response_rate,
     interval,
     joint_mobility,
-    kernel_transition,
     open_loop_window_profile,
     select_thresholds,
     settling_time,
@@ -155,46 +154,59 @@ def test_slot_joint_mobility_is_the_inverse_inertia_and_loses_the_cross_slot_mot
     assert abs(across @ J @ W @ J.T @ across) < 1e-9 * np.linalg.norm(J @ W @ J.T)
 
 
-@pytest.mark.parametrize("eps, rate, omega", [(0.065, 3.57, 30.0), (0.1, 3.03, 30.0),
-                                              (0.04, 5.0, 20.0)])
-def test_kernel_transition_coasts_through_the_window(eps, rate, omega):
-    """(C) inside the window (g = 0): from (e_a, ė_a) at τ_a = −ε/ṙ the platform coasts,
-    e_k = (τ/τ_a)(e_a + (ė_a − e_a/τ_a)(τ − τ_a)); at the symmetric τ_b = −τ_a
-    e_k = −3e_a + 2τ_a ė_a, ė_k = 4e_a/τ_a − 3ė_a. Identity before the band's entry."""
-    gains = JointGains.from_natural_frequency(omega, 1.0)
-    a, b = -eps / rate, eps / rate
-    phi = kernel_transition(np.array([a, 0.5 * a, b, -3.0 * eps / rate]), eps=eps,
-                            rate=rate, gains=gains, dt=2e-6)
-    window = phi[2] @ np.linalg.inv(phi[0])
-    np.testing.assert_allclose(window, [[-3.0, 2.0 * a], [4.0 / a, -3.0]], rtol=2e-3,
-                               atol=2e-3 * abs(a))
-    tau = 0.5 * a
-    half = phi[1] @ np.linalg.inv(phi[0])
-    np.testing.assert_allclose(half[0], [(tau / a) * (1.0 - (tau - a) / a), (tau / a) * (tau - a)],
-                               rtol=2e-3, atol=1e-6)
-    np.testing.assert_array_equal(phi[3], np.eye(2))
-    # At the band's entry the state is the one given.
-    np.testing.assert_allclose(kernel_transition(np.array([-2.0 * eps / rate]), eps=eps,
-                                                 rate=rate, gains=gains)[0], np.eye(2),
-                               atol=1e-9)
-
-
-def test_coasted_kernel_error_replaces_only_the_kernel_component_in_the_band():
+def _coasting_case(curvature):
+    """A synthetic plan frame: ``e2 = ṡ (t − t_s)`` through the crossing at 0.5 s, constant
+    ``D`` and ``k̂``, and random per-parameter responses of (U)."""
     t = np.arange(0.0, 1.0, 1e-3)
     rng = np.random.default_rng(5)
-    e, e_dot = rng.normal(size=(len(t), 2, 5)), rng.normal(size=(len(t), 2, 5))
-    rows = np.tile([0.6, -0.8], (len(t), 1))
+    e, e_dot = 1e-3 * rng.normal(size=(len(t), 2, 5)), 1e-2 * rng.normal(size=(len(t), 2, 5))
+    rate_of_e2, D = 0.45, 7e-3
+    frame = {"rows": np.tile([0.6, -0.8], (len(t), 1)), "D": np.full(len(t), D),
+             "e2": rate_of_e2 * (t - 0.5), "c": np.full(len(t), curvature)}
+    weights = np.array([[0.1, -0.1, 0.1, 0.25, 0.25], [-0.1, -0.1, 0.1, -0.25, -0.25]])
+    return t, e, e_dot, frame, weights, rate_of_e2, D
+
+
+@pytest.mark.parametrize("curvature", [0.0, 1.3])
+def test_coasted_corner_errors_closed_form(curvature):
+    """(C) on a frame where it has a closed form: inside the window the platform's error
+    coasts, ``D e_k = e2 P + ½ c P²`` with ``P = P_in + Ṗ_in (t − t_in)`` from the entry
+    state through the linear part, ``e2 = ṡ (t − t_s)``; before the window and across
+    ``k̂`` everything is (U)'s; after the exit the excess decays with the loop's free
+    response and is gone after ten settling times."""
+    t, e, e_dot, frame, weights, rate_of_e2, D = _coasting_case(curvature)
     gains = JointGains.from_natural_frequency(30.0, 1.0)
-    new, new_dot = coasted_kernel_error(t, e, e_dot, rows, crossing_time=0.5, eps=0.05,
-                                        rate=4.0, gains=gains)
-    outside = np.abs(t - 0.5) > 0.05 / 4.0 * 2.0
-    np.testing.assert_array_equal(new[outside], e[outside])
-    across = np.array([0.8, 0.6])
-    np.testing.assert_allclose(np.einsum("j,njp->np", across, new),
-                               np.einsum("j,njp->np", across, e), atol=1e-12)
-    inside = ~outside
-    assert not np.allclose(np.einsum("j,njp->np", rows[0], new_dot[inside]),
-                           np.einsum("j,njp->np", rows[0], e_dot[inside]))
+    eps, rate = 0.06, 3.5
+    errors, rates = coasted_corner_errors(t, e, e_dot, frame, crossing_time=0.5, eps=eps,
+                                          rate=rate, gains=gains, weights=weights)
+    plain = np.einsum("npk,ck->cnp", e, weights)
+    plain_rate = np.einsum("npk,ck->cnp", e_dot, weights)
+    k, across = np.array([0.6, -0.8]), np.array([0.8, 0.6])
+    first = int(np.searchsorted(t, 0.5 - 2 * eps / rate))
+    last = int(np.searchsorted(t, 0.5 + 2 * eps / rate, side="right")) - 1
+    np.testing.assert_array_equal(errors[:, :first], plain[:, :first])
+    np.testing.assert_allclose(errors @ across, plain @ across, atol=1e-15)
+    for corner in range(len(weights)):
+        entry, entry_rate = plain[corner, first] @ k, plain_rate[corner, first] @ k
+        e2_in = rate_of_e2 * (t[first] - 0.5)
+        P_in = D * entry / e2_in
+        P_rate = (D * entry_rate - rate_of_e2 * P_in) / e2_in
+        window = np.arange(first, last + 1)
+        P = P_in + (t[window] - t[first]) * P_rate
+        expected = (rate_of_e2 * (t[window] - 0.5) * P + 0.5 * curvature * P**2) / D
+        np.testing.assert_allclose(errors[corner, window] @ k, expected, rtol=1e-12,
+                                   atol=1e-15)
+        expected_rate = (rate_of_e2 * P + (rate_of_e2 * (t[window] - 0.5)
+                                          + curvature * P) * P_rate) / D
+        np.testing.assert_allclose(rates[corner, window] @ k, expected_rate, rtol=1e-12,
+                                   atol=1e-15)
+        # After the exit: continuous, then back to (U).
+        excess = errors[corner, last] @ k - plain[corner, last] @ k
+        after = errors[corner, last + 1] @ k - plain[corner, last + 1] @ k
+        assert abs(after - excess) < 0.05 * abs(excess) + 1e-4
+        late = t > t[last] + 10 * settling_time(gains)
+        np.testing.assert_allclose(errors[corner, late], plain[corner, late],
+                                   atol=1e-6 * abs(excess) + 1e-12)
 
 
 def test_admissible_range_finds_the_ends():
@@ -265,7 +277,28 @@ def test_tool_on_the_paper_plan(kind):
         if crossing["epsilon_min_torque"] > crossing["epsilon_min_sampling"]:
             assert crossing["peak_torque_at_min_Nm"] == pytest.approx(
                 result["torque_limit_Nm"], rel=0.02)
+    # (E): the least predicted worst-case error over the interval.
+    predicted = result["predicted_error"]
+    best = int(np.argmin(predicted["max_joint_error_rad"]))
+    assert eps["recommended"] == pytest.approx(predicted["epsilon"][best])
+    assert predicted["epsilon"][0] == pytest.approx(eps["min"])
+    assert predicted["epsilon"][-1] == pytest.approx(eps["max"])
+    assert all(0.0 < v < 0.1 for v in predicted["max_joint_error_rad"])
+
+
+def test_without_coasting_the_tool_is_the_closed_loop_box():
+    """``coast_kernel=False``: no predicted error, the geometric mean, and a lower end
+    below the coasting one (the box lets the loop correct the kernel error in the
+    window)."""
+    scenario = load_scenario()
+    scenario.sensors.encoder_counts_per_revolution = 131072
+    scenario.sensors.delay_samples = 1
+    setup = scenario.validate()
+    box = select_thresholds(setup, coast_kernel=False)
+    eps = box["epsilon"]
+    assert "predicted_error" not in box
     assert eps["recommended"] == pytest.approx(math.sqrt(eps["min"] * eps["max"]))
+    assert eps["min"] < select_thresholds(setup)["epsilon"]["min"]
 
 
 def test_cli_prints_the_intervals(capsys):
@@ -282,6 +315,10 @@ def test_lpjts_tool_on_the_arch(capsys):
     result = json.loads(capsys.readouterr().out)
     assert 0.0 < result["epsilon_p"]["min"] < result["epsilon_p"]["max"] < 0.05
     assert result["unit"] == "m"
+    # (E): the window's error grows with ε_p, so the least predicted error is at ε_min.
+    predicted = result["predicted_error"]
+    assert np.all(np.diff(predicted["max_joint_error_rad"]) > 0.0)
+    assert result["epsilon_p"]["recommended"] == pytest.approx(result["epsilon_p"]["min"])
 
 
 def test_robust_tracking_scenario_keys():
@@ -332,3 +369,37 @@ def test_paper_plan_interval_against_perturbed_runs():
         metrics = run(value)
         assert metrics["success"] and metrics["peak_torque_Nm"] <= limit, (value, metrics)
     assert run(0.6 * eps["min"])["peak_torque_Nm"] > limit
+
+
+@pytest.mark.slow
+def test_paper_law_lower_end_against_the_closed_loop_on_the_corners_of_the_box():
+    """The tool's ε_min for the paper's law on the paper's plan (2^17 counts, one sample
+    of delay, the declared box inertias and mass ±10 %, friction ±20 %) against the closed
+    loop on the box's 16 corners (``model_scale`` at its bounds, one friction scale): at
+    ε_min every corner crosses as planned within the torque limit; at 0.9 ε_min one at
+    least does not (the tool is conservative by less than 10 %)."""
+    import itertools
+
+    from diagrams.simulation import simulate
+
+    scenario = load_scenario()
+    scenario.sensors.encoder_counts_per_revolution = 131072
+    scenario.sensors.delay_samples = 1
+    result = select_thresholds(scenario.validate())
+    limit, eps_min = result["torque_limit_Nm"], result["epsilon"]["min"]
+
+    def corners(eps):
+        for inertia_1, inertia_2, mass, friction in itertools.product(
+                (0.9, 1.1), (0.9, 1.1), (0.9, 1.1), (0.8, 1.2)):
+            run = load_scenario()
+            run.sensors.encoder_counts_per_revolution = 131072
+            run.sensors.delay_samples = 1
+            run.controller.epsilon = run.controller.epsilon_s = eps
+            run.controller.model_scale.inertia = [inertia_1, inertia_2]
+            run.controller.model_scale.mass = mass
+            run.controller.model_scale.friction = friction
+            metrics = simulate(run).metrics
+            yield metrics["success"] and metrics["peak_torque_Nm"] <= limit
+
+    assert all(corners(eps_min))
+    assert not all(corners(0.9 * eps_min))
