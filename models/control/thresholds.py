@@ -102,7 +102,7 @@ and ``½ c P²`` carries ``e_k``; the plan's ``e2``, ``D`` and ``c`` change alon
 window (``D`` by 16 % on the paper's second crossing). Measured on the worst corner of
 the box (model scales 1.1, 0.9, 1.1 and friction 0.8, ideal encoders, ε = 0.09, the
 paper's second crossing): ``P`` grows at a constant 44 mm/s from 1.9 to 7.2 mm and the
-joints' ``u2ᵀB δq`` follows (C) to 2-5 % where the first-order relation ``e2 P`` is off by
+joints' ``u2ᵀB δq`` follows (C) to 2.4e-6 m² (3 % of its range) where ``e2 P`` alone is off by
 up to a factor 2. The first version of (C) linearized ``e2 = ṡ τ`` and held ``D``: it
 overshot the measured exit rate by 1.3-1.5×.
 
