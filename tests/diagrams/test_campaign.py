@@ -101,7 +101,7 @@ def test_shipped_campaigns_load_and_expand_as_documented(path):
         assert scenario.controller.kind == run.parameters["kind"]
         assert scenario.name == f"{campaign.name}-{run.run_id}"
         scale = scenario.controller.model_scale
-        if path.stem == "calibration_robustness":
+        if path.stem in ("calibration_robustness", "calibration_validation"):
             robot = scenario.robot
             actual = [*robot.base_joints[0], *robot.base_joints[1], *robot.proximal_lengths,
                       *robot.distal_lengths]
@@ -111,7 +111,10 @@ def test_shipped_campaigns_load_and_expand_as_documented(path):
             assert max(abs(e) for e in errors) <= 2e-4 + 1e-12 and any(errors)
             assert max(abs(o) for o in scenario.sensors.encoder_offsets) <= math.radians(0.05)
             assert scenario.controller.model_robot == nominal  # the controller's geometry
-            continue
+            declared = scenario.controller.uncertainty  # the bounds drawn within, told
+            assert (declared.geometry, declared.encoder_offset) == (2e-4, 0.000872665)
+            if path.stem == "calibration_robustness":
+                continue
         assert all(0.9 <= s <= 1.1 for s in (*scale.inertia, scale.mass))
         assert 0.8 <= scale.friction <= 1.2
         assert scenario.sensors.encoder_counts_per_revolution == 2**17
@@ -170,7 +173,8 @@ def test_expansion_is_deterministic_and_a_prefix_for_fewer_runs():
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_resolved_campaign_round_trips_through_yaml(path):
     campaign = load_campaign(path)
-    assert len(campaign.scenarios) == (2 if path.stem == "crossing_validation" else 1)
+    two_bases = ("crossing_validation", "calibration_validation")  # paper, torque-limited
+    assert len(campaign.scenarios) == (2 if path.stem in two_bases else 1)
     again = load_campaign(data=campaign.to_yaml())
     assert again == campaign
     assert [r.scenario_yaml for r in expand_campaign(again, runs=2)] == \
