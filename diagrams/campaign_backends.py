@@ -21,6 +21,7 @@ backend:
 from __future__ import annotations
 
 import abc
+import logging
 import multiprocessing
 import signal
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -128,6 +129,19 @@ class IgnoreInterrupts(WorkerPlugin):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+#: The loggers whose messages about connections closing a deliberate stop makes noise:
+#: Dask's (scheduler, client, nanny, worker heartbeats) and its event loop's.
+DASK_LOGGERS = ("distributed", "tornado")
+
+
+def quiet_dask_logs() -> None:
+    """Silence :data:`DASK_LOGGERS` in this process (below CRITICAL): a SIGTERM stops our
+    cluster with runs in flight, and its processes then report each connection the stop
+    closes, with tracebacks, although nothing failed."""
+    for name in DASK_LOGGERS:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 class DaskCluster(Backend):
     """A Dask distributed cluster: ``scheduler`` is ``local`` or ``local:N`` (a
     ``LocalCluster`` of ``N`` worker processes, default ``workers``) or a scheduler
@@ -170,6 +184,12 @@ class DaskCluster(Backend):
         executor.shutdown(wait=True)
 
     def terminate(self, executor: Executor) -> None:
+        if self.cluster is not None:  # our own cluster: its processes go quiet, then end
+            try:
+                self.client.run(quiet_dask_logs)
+            except Exception:  # a worker already gone: it has nothing left to report
+                pass
+            quiet_dask_logs()
         executor.shutdown(wait=False)  # cancels the runs in flight
         self.close()  # our LocalCluster's worker processes end with it
 
