@@ -556,6 +556,32 @@ def band_times(times, r, crossing_index: int, eps: float) -> list[float]:
     return found
 
 
+def _seen_plan(trajectory, t, lag, rate_lag):
+    """The plan at ``t`` and what the loop sees of it: ``(x_seen, q_seen, q̇_seen)`` one
+    measurement lag earlier (``lag`` for the angles, ``rate_lag`` for the rates) and the
+    references ``(ẋ_d, q_d, q̇_d, q̈_d)`` at ``t``."""
+    _, x_dot_d, _, q_d, q_dot_d, q_ddot_d = trajectory.references(t)
+    x_seen, _, _, q_seen, _, _ = trajectory.references(t - lag)
+    q_dot_seen = trajectory.references(t - rate_lag)[4]
+    return (x_seen, q_seen, q_dot_seen), (x_dot_d, q_d, q_dot_d, q_ddot_d)
+
+
+def _seen_state_torque(*, robot, model, kind, references, x_seen, q, q_dot, eps,
+                       gains: JointGains, smoothing) -> float:
+    """The largest ``|τ_j|`` [N·m] the law ``kind`` with ``ε = ε_s = eps`` demands when it
+    sees the joints ``(q, q̇)`` against ``references = (ẋ_d, q_d, q̇_d, q̈_d)``, with the
+    estimator's end-effector state: the forward-geometry branch nearest ``x_seen``, and
+    ``ẋ = −A⁻¹B q̇`` with its ``ker A`` component blended with the plan's by ``σ``."""
+    x_dot_d, q_d, q_dot_d, q_ddot_d = references
+    x = select_branch(robot, q, x_seen).position
+    x_dot, _ = end_effector_velocity_estimate(robot, x, q, q_dot, x_dot_d, eps)
+    u = q_ddot_d + gains.kp * (q_d - q) + gains.kd * (q_dot_d - q_dot)
+    tau = five_bar_torque(model, kind=kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot, u=u,
+                          q_dot_d=q_dot_d, epsilon=eps, epsilon_s=eps,
+                          friction_smoothing_velocity=smoothing).torque
+    return float(np.abs(tau).max())
+
+
 def band_peak_torque(*, robot, model, kind, trajectory, instants, times, eps,
                      spec: LoopSpecification, error, error_rate, smoothing) -> float:
     """(T1): the largest ``|τ_j|`` [N·m] the law ``kind`` with ``ε = ε_s = eps`` demands
@@ -563,30 +589,21 @@ def band_peak_torque(*, robot, model, kind, trajectory, instants, times, eps,
     the plan's (one delay earlier unless the law predicts it away) off by
     ``±(e_U + Δ/2)`` in each joint angle and ``±(ė_U + Δ/T)`` in each joint rate
     (``error``, ``error_rate``: (U) on the grid ``times``), with the estimator's
-    end-effector state: the forward-geometry branch nearest the plan, and
-    ``ẋ = −A⁻¹B q̇`` with its ``ker A`` component blended with the plan's by ``σ``."""
-    kp, kd = spec.gains.kp, spec.gains.kd
+    end-effector state (:func:`_seen_state_torque`)."""
     period = spec.period if spec.period > 0.0 else 1e-3
     lag, rate_lag = spec.measurement_lags()
     worst = 0.0
     for t in instants:
-        _, x_dot_d, _, q_d, q_dot_d, q_ddot_d = trajectory.references(t)
-        x_seen, _, _, q_seen, _, _ = trajectory.references(t - lag)
-        q_dot_seen = trajectory.references(t - rate_lag)[4]
+        (x_seen, q_seen, q_dot_seen), references = _seen_plan(trajectory, t, lag, rate_lag)
         angle = np.array([np.interp(t, times, error[:, j]) for j in (0, 1)]) \
             + 0.5 * spec.count
         rate = np.array([np.interp(t, times, error_rate[:, j]) for j in (0, 1)]) \
             + spec.count / period
         for signs in _SIGNS:
-            q = q_seen + signs[:2] * angle
-            q_dot = q_dot_seen + signs[2:] * rate
-            x = select_branch(robot, q, x_seen).position
-            x_dot, _ = end_effector_velocity_estimate(robot, x, q, q_dot, x_dot_d, eps)
-            u = q_ddot_d + kp * (q_d - q) + kd * (q_dot_d - q_dot)
-            tau = five_bar_torque(model, kind=kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot, u=u,
-                                  q_dot_d=q_dot_d, epsilon=eps, epsilon_s=eps,
-                                  friction_smoothing_velocity=smoothing).torque
-            worst = max(worst, float(np.abs(tau).max()))
+            worst = max(worst, _seen_state_torque(
+                robot=robot, model=model, kind=kind, references=references, x_seen=x_seen,
+                q=q_seen + signs[:2] * angle, q_dot=q_dot_seen + signs[2:] * rate, eps=eps,
+                gains=spec.gains, smoothing=smoothing))
     return worst
 
 
@@ -597,7 +614,6 @@ def band_peak_torque_corners(*, robot, model, kind, trajectory, instants, times,
     (``errors``, ``rates``: rows ``(corners, n, 2)`` on ``times``), each rate then off by
     ``±Δ/T`` (both signs per joint) and each angle by ``Δ/2`` away from the plan (the
     count is a fraction of a percent of the corners' angle errors)."""
-    kp, kd = spec.gains.kp, spec.gains.kd
     period = spec.period if spec.period > 0.0 else 1e-3
     lag, rate_lag = spec.measurement_lags()
     rate_noise = np.array(list(itertools.product((-1.0, 1.0), repeat=2))) * (
@@ -605,9 +621,7 @@ def band_peak_torque_corners(*, robot, model, kind, trajectory, instants, times,
     dt = float(times[1] - times[0])
     worst = 0.0
     for t in instants:
-        _, x_dot_d, _, q_d, q_dot_d, q_ddot_d = trajectory.references(t)
-        x_seen, _, _, q_seen, _, _ = trajectory.references(t - lag)
-        q_dot_seen = trajectory.references(t - rate_lag)[4]
+        (x_seen, q_seen, q_dot_seen), references = _seen_plan(trajectory, t, lag, rate_lag)
         i = min(max(int((t - times[0]) // dt), 0), len(times) - 2)
         f = (t - times[i]) / dt
         e_now = (1.0 - f) * errors[:, i] + f * errors[:, i + 1]
@@ -615,14 +629,10 @@ def band_peak_torque_corners(*, robot, model, kind, trajectory, instants, times,
         for e, v in zip(e_now, v_now, strict=True):
             q = q_seen - e - np.sign(e) * (0.5 * spec.count)
             for offset in rate_noise:
-                q_dot = q_dot_seen - v + offset
-                x = select_branch(robot, q, x_seen).position
-                x_dot, _ = end_effector_velocity_estimate(robot, x, q, q_dot, x_dot_d, eps)
-                u = q_ddot_d + kp * (q_d - q) + kd * (q_dot_d - q_dot)
-                tau = five_bar_torque(model, kind=kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot,
-                                      u=u, q_dot_d=q_dot_d, epsilon=eps, epsilon_s=eps,
-                                      friction_smoothing_velocity=smoothing).torque
-                worst = max(worst, float(np.abs(tau).max()))
+                worst = max(worst, _seen_state_torque(
+                    robot=robot, model=model, kind=kind, references=references,
+                    x_seen=x_seen, q=q, q_dot=q_dot_seen - v + offset, eps=eps,
+                    gains=spec.gains, smoothing=smoothing))
     return worst
 
 
@@ -731,22 +741,6 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
         eps_settle = rate * settle / 4.0
         eps_max = min(eps_plan, eps_settle)
 
-        def peak_torque(eps, middle=middle, near=near, t_s=crossing.sign_change_time,
-                        rate=rate):
-            if spec.coast_kernel:
-                return coasted_peak_torque(eps, middle=middle, near=near, t_s=t_s, rate=rate)
-            error, error_rate = uncertainty_at(eps)
-            # (W): the error the law's dropped torque builds in the window, open loop along
-            # u2ᵀB (the feedback acts on the rest).
-            window, window_rate = window_profile(eps)
-            error[near] += np.abs(np.einsum("nij,nj->ni", kernel[near], window))
-            error_rate[near] += np.abs(np.einsum("nij,nj->ni", kernel[near], window_rate))
-            return band_peak_torque(robot=robot, model=model, kind=kind,
-                                    trajectory=trajectory,
-                                    instants=band_times(times, r, middle, eps), times=times,
-                                    eps=eps, spec=spec, error=error, error_rate=error_rate,
-                                    smoothing=smoothing)
-
         def coasted_corners(eps, *, near=near, t_s=crossing.sign_change_time, rate=rate,
                             window_profile=window_profile):
             """Each corner's error and rate with (C) and the window's own error (W): the
@@ -765,13 +759,21 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
                 lambda eps, near=near, corners_of=coasted_corners: float(
                     np.abs(corners_of(eps)[0][:, near]).max()))
 
-        def coasted_peak_torque(eps, *, middle, near, t_s, rate):
-            """(T1) with (C) on each corner of the box."""
-            errors, rates = coasted_corners(eps)
-            return band_peak_torque_corners(
-                robot=robot, model=model, kind=kind, trajectory=trajectory,
-                instants=band_times(times, r, middle, eps), times=times, eps=eps, spec=spec,
-                errors=errors, rates=rates, smoothing=smoothing)
+        def peak_torque(eps, middle=middle, near=near):
+            """(T1): with (C) on each corner of the box, or on the (U) box with (W)."""
+            common = dict(robot=robot, model=model, kind=kind, trajectory=trajectory,
+                          instants=band_times(times, r, middle, eps), times=times, eps=eps,
+                          spec=spec, smoothing=smoothing)
+            if spec.coast_kernel:
+                errors, rates = coasted_corners(eps)
+                return band_peak_torque_corners(errors=errors, rates=rates, **common)
+            error, error_rate = uncertainty_at(eps)
+            # (W): the error the law's dropped torque builds in the window, open loop along
+            # u2ᵀB (the feedback acts on the rest).
+            window, window_rate = window_profile(eps)
+            error[near] += np.abs(np.einsum("nij,nj->ni", kernel[near], window))
+            error_rate[near] += np.abs(np.einsum("nij,nj->ni", kernel[near], window_rate))
+            return band_peak_torque(error=error, error_rate=error_rate, **common)
 
         # (T1) between the sampling floor and the upper end: the widest range of ε where
         # the band's torque fits the limit (it can bind at both ends: for the paper's law
