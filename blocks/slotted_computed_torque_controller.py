@@ -9,13 +9,18 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from blocks.sampled_law import ControllerDivergenceError, declare_sampled_law, law_outputs
 from blocks.scalar_types import SCALAR_TYPES
-from models.control.lpjts import SlottedControlLaw
+from models.control.lpjts import SlottedControlLaw, SlottedTrackingLaw
+from models.control.tracking import CORRECTION_NAMES
 from models.mechanisms.slotted_five_bar import SlottedState
 from models.scalar import value_of
 
 _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration", 2),
            ("estimated_end_effector_state", 4), ("estimated_passive_joint_state", 4))
 _DIAGNOSTICS = (("sigma_p", 1), ("sigma_s", 1), ("inverse_condition", 1))
+#: The extra output (and discrete state) of a ``robust_tracking`` law: its correction δ.
+_CORRECTION = (("model_correction", len(CORRECTION_NAMES)),)
+#: Index of the ``model_correction`` state group (one group per output, in order).
+_CORRECTION_GROUP = 2 + len(_DIAGNOSTICS)
 
 
 @TemplateSystem.define("SlottedComputedTorqueController_", T_list=SCALAR_TYPES)
@@ -51,7 +56,13 @@ def SlottedComputedTorqueController_(T):
           component along ``q̇_ds`` is scaled by ``σ_s = σ(1/κ(Jd), ε_s)``
           (``law.projection``: ``paper`` (default), ``slot_share``, or ``none`` = ``σ_s ≡ 1``);
         - ``classical``: eq. (12) with ``Jd⁻¹`` (blows up at the crossing unless the
-          criterion holds).
+          criterion holds);
+        - ``robust_tracking`` (a :class:`~models.control.lpjts.SlottedTrackingLaw`): the
+          ``slot_share`` projection, the delay prediction and the adapted model correction
+          ``δ``. One more output, ``model_correction`` ``δ`` (5,
+          :data:`~models.control.tracking.CORRECTION_NAMES`), is the law's discrete state:
+          each tick uses the held ``δ`` and stores the next (starts at 0 = the given
+          model). With ``period = 0`` it stays 0 (no adaptation).
 
         ``1/κ(Jd) = |ρ|`` **in metres** (default ``ε_p = ε_s = 5 mm``). Friction
         feed-forward on the desired joint velocity.
@@ -81,9 +92,12 @@ def SlottedComputedTorqueController_(T):
         def _construct(self, *, law: SlottedControlLaw, period: float = 0.001,
                        torque_limit: float | None = None, converter=None):
             LeafSystem_[T].__init__(self, converter)
+            self._tracking = isinstance(law, SlottedTrackingLaw)
             declare_sampled_law(self, BasicVector_[T], law=law, law_type=SlottedControlLaw,
                                 period=period, torque_limit=torque_limit, inputs=_INPUTS,
-                                diagnostics=_DIAGNOSTICS, compute=self._compute)
+                                diagnostics=_DIAGNOSTICS + (_CORRECTION if self._tracking
+                                                            else ()),
+                                compute=self._compute)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, law=other.law, period=other.period,
@@ -101,16 +115,24 @@ def SlottedComputedTorqueController_(T):
             def details():
                 return f"joints {joints}, passive {passive}"
 
+            following = ()
             try:
-                result = self.law.torque(state=state, q_d=desired[:2], q_dot_d=desired[2:],
-                                         q_ddot_d=q_ddot_d)
+                if self._tracking:
+                    correction = (context.get_discrete_state(_CORRECTION_GROUP)
+                                  .CopyToVector().tolist() if self.period > 0.0 else None)
+                    result, following = self.law.step(
+                        state=state, q_d=desired[:2], q_dot_d=desired[2:], q_ddot_d=q_ddot_d,
+                        correction=correction, period=self.period)
+                else:
+                    result = self.law.torque(state=state, q_d=desired[:2],
+                                             q_dot_d=desired[2:], q_ddot_d=q_ddot_d)
             except ZeroDivisionError as error:
                 raise ControllerDivergenceError(
                     f"{self.get_name() or type(self).__name__}: {error} at t = "
                     f"{value_of(context.get_time()):.4f} s ({details()})") from None
             return law_outputs(self, context, result.torque,
-                               (result.sigma_p, result.sigma_s, result.inverse_condition),
-                               details)
+                               (result.sigma_p, result.sigma_s, result.inverse_condition,
+                                *following), details)
 
     return Impl
 

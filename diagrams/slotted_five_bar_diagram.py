@@ -77,7 +77,8 @@ def build_slotted_five_bar_diagram(setup: ScenarioSetup | SlottedScenario, *,
     :class:`blocks.joint_encoder.JointEncoder`), both absent with
     ``sensors.theta_source = reference``, ``state_estimator`` (the five-bar's FGM
     estimator), ``slot_state_estimator``, ``controller``, and the loggers of
-    :func:`diagrams.closed_loop.add_loggers` for :data:`LOGGED_SIGNALS`.
+    :func:`diagrams.closed_loop.add_loggers` for :data:`LOGGED_SIGNALS` (and
+    ``model_correction``, the correction δ, for a ``robust_tracking`` controller).
 
     With ``visualization.meshcat`` (or a ``meshcat`` given) the run is drawn live, the
     guide turning with the plant's ``θ``
@@ -129,7 +130,10 @@ def build_slotted_five_bar_diagram(setup: ScenarioSetup | SlottedScenario, *,
     connect(slot_estimator.GetOutputPort("estimated_passive_joint_state"),
             controller.GetInputPort("estimated_passive_joint_state"))
 
-    loggers = add_loggers(builder, LOGGED_SIGNALS if log_signals else {},
+    signals = dict(LOGGED_SIGNALS)
+    if controller.HasOutputPort("model_correction"):  # robust_tracking's δ
+        signals["model_correction"] = ("controller", "model_correction")
+    loggers = add_loggers(builder, signals if log_signals else {},
                           log_period or setup.log_period)
     if meshcat is not None or setup.scenario.visualization.meshcat:
         meshcat = add_closed_loop_visualizer(builder, setup=setup, plant=plant,
@@ -193,12 +197,15 @@ def slotted_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> d
     violating = trajectory.report.violates_criterion
     exact = planned_inverse_dynamics(trajectory, planned_times) if not violating else None
     exact_peak = max_or_nan(np.abs(exact[np.isfinite(exact)])) if exact is not None else math.nan
+    law = setup.law
+    # On the plan (no tracking error, δ = 0, nothing to predict) robust_tracking is the
+    # robust law with its slot_share projection.
     planned_robust = planned_inverse_dynamics(
-        trajectory, planned_times, kind=config.kind, projection=config.projection,
-        epsilon_p=config.epsilon_p, epsilon_s=config.epsilon_s)
+        trajectory, planned_times, kind="classical" if law.kind == "classical" else "robust",
+        projection=law.projection, epsilon_p=config.epsilon_p, epsilon_s=config.epsilon_s)
     peak = metrics["peak_torque_Nm"]
     metrics.update({
-        "projection": config.projection,
+        "projection": law.projection,
         "theta_source": setup.sensors.theta_source,
         "violates_criterion": bool(violating),
         "max_theta_error_rad": max_or_nan(np.abs(passive_d[:, 0] - passive[:, 0])),

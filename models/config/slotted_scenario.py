@@ -19,7 +19,7 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump_typed
 
 from models.config.loading import parse_yaml_mapping, read_yaml_mapping, typed_from_data
-from models.config.scenario import SCENARIO_DIRECTORY, RobotConfig
+from models.config.scenario import SCENARIO_DIRECTORY, RobotConfig, TrackingConfig
 from models.config.sections import (
     ControllerSection,
     ModelScaleConfig,
@@ -37,7 +37,13 @@ from models.config.sections import (
     planned,
 )
 from models.control.computed_torque import JointGains
-from models.control.lpjts import LPJTS_CONTROLLER_KINDS, LPJTS_PROJECTIONS, SlottedControlLaw
+from models.control.lpjts import (
+    LPJTS_CONTROLLER_KINDS,
+    LPJTS_PROJECTIONS,
+    SlottedControlLaw,
+    SlottedTrackingLaw,
+)
+from models.control.tracking import ModelUncertainty, tracking_lags
 from models.mechanisms.slotted_five_bar import THETA_SOURCES, SlottedFiveBar
 from models.planning.lpjts_trajectory import ArchSpecification, ArchTrajectory
 
@@ -109,17 +115,40 @@ class SlottedModelScaleConfig(ModelScaleConfig):
 
 
 @dataclass
+class SlottedUncertaintyConfig:
+    """Declared bounds of the slotted controller's relative model error, each in [0, 0.95]
+    (:class:`models.control.tracking.ModelUncertainty`): ``inertia`` on the five-bar's
+    ``Z_ii``, ``mass`` on the platform's and the guide's share of the torque (``m``,
+    ``I3``, ``m_s`` together), ``friction`` on the friction torques. They bound the
+    adaptation of ``robust_tracking``."""
+
+    inertia: float = 0.1
+    mass: float = 0.2
+    friction: float = 0.2
+
+    def to_uncertainty(self) -> ModelUncertainty:
+        for name in ("inertia", "mass", "friction"):
+            check_range(f"controller.uncertainty.{name}", getattr(self, name), 0.0, 0.95)
+        return ModelUncertainty(inertia=self.inertia, mass=self.mass, friction=self.friction)
+
+
+@dataclass
 class SlottedControllerConfig(ControllerSection):
     """The slotted five-bar's controller (:class:`~models.config.sections.ControllerSection`):
-    ``kind`` robust | classical. ``epsilon_p``/``epsilon_s``: thresholds of eq. (42) and of
-    the projection on ``1/κ(Jd) = |ρ|`` **in metres** (default 5 mm). ``projection``:
-    paper (eqs. 49-52, default) | slot_share (scale only the slot's own share of the
-    dropped wrench) | none (``σ_s ≡ 1``, to show what the projection is for)."""
+    ``kind`` robust | classical | robust_tracking (its options in ``tracking``, its bounds
+    in ``uncertainty``; always the slot_share projection, so ``projection`` must be left
+    at its default or be slot_share). ``epsilon_p``/``epsilon_s``: thresholds of eq. (42)
+    and of the projection on ``1/κ(Jd) = |ρ|`` **in metres** (default 5 mm).
+    ``projection``: paper (eqs. 49-52, default) | slot_share (scale only the slot's own
+    share of the dropped wrench) | none (``σ_s ≡ 1``, to show what the projection is
+    for)."""
 
     model_scale: SlottedModelScaleConfig = field(default_factory=SlottedModelScaleConfig)
     epsilon_p: float = 0.005
     epsilon_s: float = 0.005
     projection: str = "paper"
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    uncertainty: SlottedUncertaintyConfig = field(default_factory=SlottedUncertaintyConfig)
 
     #: The kinds a scenario of this mechanism may name (campaigns check theirs at load).
     KINDS = LPJTS_CONTROLLER_KINDS
@@ -183,6 +212,12 @@ class SlottedScenario:
         if c.kind == "classical" and c.projection != "paper":
             raise ScenarioError(f"controller.projection = {c.projection!r} applies to the "
                                 "robust law only (the classical law never projects)")
+        if c.kind == "robust_tracking" and c.projection == "none":
+            raise ScenarioError("controller.projection = 'none' does not apply to "
+                                "robust_tracking (it always uses slot_share: leave the key "
+                                "out or set slot_share)")
+        c.tracking.check()
+        uncertainty = c.uncertainty.to_uncertainty()
         for name in ("epsilon_p", "epsilon_s"):
             check_blend_threshold(f"controller.{name} [m]", getattr(c, name))
         self.sensors.check(c.period)
@@ -196,11 +231,22 @@ class SlottedScenario:
         model = robot.with_model_scale(inertia=s.inertia, mass=s.mass, friction=s.friction,
                                        slot_inertia=s.slot_inertia, slider_mass=s.slider_mass)
         try:
-            law = SlottedControlLaw(
-                model=model, kind=c.kind,
+            common = dict(
+                model=model,
                 gains=JointGains.from_natural_frequency(c.natural_frequency, c.damping_ratio),
-                epsilon_p=c.epsilon_p, epsilon_s=c.epsilon_s, projection=c.projection,
+                epsilon_p=c.epsilon_p, epsilon_s=c.epsilon_s,
                 friction_smoothing_velocity=c.friction_smoothing_velocity)
+            if c.kind == "robust_tracking":
+                sensors = self.sensors
+                lags = (tracking_lags(period=c.period, delay_samples=sensors.delay_samples,
+                                      quantized=sensors.quantized())
+                        if c.tracking.predict_delay else (0.0, 0.0))
+                law = SlottedTrackingLaw(**common, adaptation_gain=c.tracking.adaptation_gain,
+                                         error_filter=c.tracking.error_filter,
+                                         uncertainty=uncertainty, position_lag=lags[0],
+                                         velocity_lag=lags[1])
+            else:
+                law = SlottedControlLaw(**common, kind=c.kind, projection=c.projection)
         except ValueError as error:
             raise ScenarioError(f"controller: {error}") from None
         if self.simulation.duration < arch.duration:

@@ -5,8 +5,9 @@ as :mod:`models.control.computed_torque` is for the five-bar's Type 2 law.
 :func:`lpjts_torque` evaluates the robust or classical law at one state;
 :func:`planned_lpjts_torque` on a planned passive motion (the inverse dynamics of the
 plan); :class:`SlottedControlLaw` is the configured law a controller block calls every
-tick. The mechanism's geometry and dynamics live in
-:mod:`models.mechanisms.slotted_five_bar`.
+tick, :class:`SlottedTrackingLaw` its ``robust_tracking`` (the slot_share projection, the
+delay prediction and the adapted model correction of :mod:`models.control.tracking`).
+The mechanism's geometry and dynamics live in :mod:`models.mechanisms.slotted_five_bar`.
 """
 
 from __future__ import annotations
@@ -18,10 +19,16 @@ import numpy as np
 
 from models.control.computed_torque import JointGains, outer_loop_acceleration
 from models.control.generic import check_threshold, proximity_blend
+from models.control.tracking import (
+    ModelUncertainty,
+    adapted_correction,
+    filtered_tracking_error,
+    predicted_measurement,
+)
 from models.mechanisms.slotted_five_bar import SlottedFiveBar, SlottedState
 from models.scalar import cos, sin, value_of
 
-LPJTS_CONTROLLER_KINDS = ("robust", "classical")
+LPJTS_CONTROLLER_KINDS = ("robust", "classical", "robust_tracking")
 #: Wrench projections of the robust law: ``"paper"`` (eqs. 49-52 transposed to ``Jd``: the
 #: whole θ component of ``w_p`` scaled by ``σ_s``), ``"slot_share"`` (only the slot's own
 #: share ``−τ_d,θ`` of it scaled, the five-bar's cross-slot wrench kept), ``"none"``
@@ -119,8 +126,8 @@ def lpjts_torque(robot: SlottedFiveBar, *, kind: str, state: SlottedState, u, q_
         else:
             sigma_s = proximity_blend(abs_rho, epsilon_s)
     else:
-        raise ValueError(f"unknown LPJTS controller kind {kind!r}; expected one of "
-                         f"{LPJTS_CONTROLLER_KINDS}")
+        raise ValueError(f"unknown LPJTS controller kind {kind!r}; expected robust or "
+                         "classical (robust_tracking is SlottedTrackingLaw)")
     z1, z2 = fb.proximal_inertias
     m = fb.end_effector_mass
     f1, f2 = fb.friction_terms(q_dot_desired, friction_smoothing_velocity)
@@ -199,13 +206,15 @@ class SlottedControlLaw:
     friction_smoothing_velocity: float | None = None
     projection: str = "paper"
 
+    #: The kinds this class evaluates (``robust_tracking``: :class:`SlottedTrackingLaw`).
+    KINDS = ("robust", "classical")
+
     def __post_init__(self):
         if self.projection not in LPJTS_PROJECTIONS:
             raise ValueError(f"projection {self.projection!r} is not one of "
                              f"{LPJTS_PROJECTIONS}")
-        if self.kind not in LPJTS_CONTROLLER_KINDS:
-            raise ValueError(f"controller kind {self.kind!r} is not one of "
-                             f"{LPJTS_CONTROLLER_KINDS}")
+        if self.kind not in self.KINDS:
+            raise ValueError(f"controller kind {self.kind!r} is not one of {self.KINDS}")
         check_threshold("epsilon_p [m]", self.epsilon_p)
         check_threshold("epsilon_s [m]", self.epsilon_s)
         if self.gains.kp <= 0.0 or self.gains.kd <= 0.0:
@@ -220,3 +229,101 @@ class SlottedControlLaw:
             epsilon_p=self.epsilon_p, epsilon_s=self.epsilon_s,
             friction_smoothing_velocity=self.friction_smoothing_velocity,
             projection=self.projection)
+
+
+@dataclass(frozen=True)
+class SlottedTrackingLaw(SlottedControlLaw):
+    """``kind="robust_tracking"`` on the slotted five-bar: the five-bar's tracking law
+    (:mod:`models.control.tracking`) where it applies to this mechanism.
+
+    - (S), the share projection, is the ``slot_share`` projection of :func:`lpjts_torque`
+      (its origin): only the slot's own share of the dropped wrench is scaled by ``σ_s``.
+    - (P), the delay prediction, brings the active joints' sample to the present over
+      ``position_lag``, ``velocity_lag`` [s] with the plan's ``q̈_d``; the passive state
+      and the platform's are used as estimated (as the five-bar's law uses ``x``).
+    - (A), the adapted model correction: the law is linear in its parameters, ``τ = Z u +
+      f(q̇_d) + τ_r`` with ``τ_r`` the platform's and the guide's share (``m``, ``I3``,
+      ``m_s``: exactly what is left of :func:`lpjts_torque`'s torque once ``Z u + f`` is
+      taken out, since ``θ̈`` and ``ẍ`` do not depend on ``Z`` or ``f``). The columns
+      ``Y = [(Z1 u1, 0), (0, Z2 u2), τ_r, (f1, 0), (0, f2)]`` and the gradient law
+      ``δ̇ = γ Yᵀ s`` on the box of ``uncertainty`` are the five-bar's
+      (:func:`models.control.tracking.adapted_correction`); ``uncertainty.mass`` bounds the
+      one scale ``τ_r`` carries for ``m``, ``I3`` and ``m_s`` together. (A) runs where
+      ``σ_s = 1`` (``|ρ| ≥ 2 ε_s``) or ``|ρ| ≥ learning_margin`` [m], and holds ``δ``
+      inside the window.
+
+    Equals the ``robust`` law with ``projection="slot_share"`` when ``δ = 0`` and both
+    lags are 0 (so the classical law where ``σ_p = σ_s = 1``). The correction ``δ`` (5,
+    :data:`models.control.tracking.CORRECTION_NAMES`, ``mass`` standing for ``τ_r``'s
+    scale) is the law's state: :meth:`step` is the per-tick call."""
+
+    kind: str = "robust_tracking"
+    projection: str = "slot_share"
+    adaptation_gain: float = 20.0
+    error_filter: float | None = None
+    uncertainty: ModelUncertainty = ModelUncertainty(mass=0.2)
+    position_lag: float = 0.0
+    velocity_lag: float = 0.0
+    learning_margin: float | None = None
+
+    KINDS = ("robust_tracking",)
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.projection != "slot_share":
+            raise ValueError(f"robust_tracking uses the slot_share projection, got "
+                             f"projection {self.projection!r}")
+        if not (np.isfinite(self.adaptation_gain) and self.adaptation_gain >= 0.0):
+            raise ValueError(f"adaptation_gain must be ≥ 0, got {self.adaptation_gain}")
+        if not 0.0 < self.filter_rate < self.gains.kd:
+            raise ValueError(f"error_filter λ = {self.filter_rate} must be in (0, Kd = "
+                             f"{self.gains.kd}) (strict positive realness of "
+                             "(p + λ)/(p² + Kd p + Kp))")
+        if not (self.position_lag >= 0.0 and self.velocity_lag >= 0.0):
+            raise ValueError(f"lags must be ≥ 0 s, got {self.position_lag}, "
+                             f"{self.velocity_lag}")
+
+    @property
+    def filter_rate(self) -> float:
+        return float(self.gains.kp ** 0.5 if self.error_filter is None else self.error_filter)
+
+    def torque(self, *, state: SlottedState, q_d, q_dot_d, q_ddot_d,
+               correction=None) -> LPJTSComputedTorque:
+        """The torque of :meth:`step` (``correction`` δ, default 0)."""
+        return self.step(state=state, q_d=q_d, q_dot_d=q_dot_d, q_ddot_d=q_ddot_d,
+                         correction=correction, period=0.0)[0]
+
+    def step(self, *, state: SlottedState, q_d, q_dot_d, q_ddot_d, correction, period):
+        """``(LPJTSComputedTorque, δ_next)``: the torque ``τ_S + Σ δ_k Y_k`` with the
+        current correction ``δ`` (5; ``None`` = 0) and δ after one explicit-Euler step of
+        (A) over ``period`` [s] (held inside the window or when ``period = 0``)."""
+        q, q_dot = predicted_measurement(state.q, state.q_dot, q_ddot_d, self.position_lag,
+                                         self.velocity_lag)
+        if q is not state.q:
+            state = state._replace(q=np.array(q), q_dot=np.array(q_dot))
+        u = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
+        fb = self.model.five_bar
+        base = lpjts_torque(self.model, kind="robust", state=state, u=u,
+                            q_dot_desired=q_dot_d, epsilon_p=self.epsilon_p,
+                            epsilon_s=self.epsilon_s,
+                            friction_smoothing_velocity=self.friction_smoothing_velocity,
+                            projection="slot_share")
+        d = (0.0,) * 5 if correction is None else tuple(correction)
+        z1, z2 = fb.proximal_inertias
+        f1, f2 = fb.friction_terms(q_dot_d, self.friction_smoothing_velocity)
+        y00, y11 = z1 * u[0], z2 * u[1]
+        t0, t1 = base.torque[0], base.torque[1]
+        r0, r1 = t0 - y00 - f1, t1 - y11 - f2       # τ_r: the platform's and the guide's
+        tau = base.torque
+        tau[0] = t0 + d[0] * y00 + d[2] * r0 + d[3] * f1
+        tau[1] = t1 + d[1] * y11 + d[2] * r1 + d[4] * f2
+        rate = self.adaptation_gain * period
+        margin = self.learning_margin
+        near = (value_of(base.sigma_s) < 1.0 if margin is None
+                else value_of(base.inverse_condition) < margin)
+        if rate == 0.0 or near:
+            return base, d
+        error = filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, self.gains,
+                                        self.filter_rate)
+        return base, adapted_correction(d, (y00, y11, r0, r1, f1, f2), error, rate,
+                                        self.uncertainty.correction_bounds())

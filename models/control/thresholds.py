@@ -890,7 +890,8 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
     spec = LoopSpecification(
         gains=setup.law.gains, period=from_setup.period,
         counts_per_revolution=sensors.encoder_counts_per_revolution,
-        delay_samples=sensors.delay_samples, predicts_delay=False,
+        delay_samples=sensors.delay_samples,
+        predicts_delay=getattr(setup.law, "position_lag", 0.0) > 0.0,
         torque_limit=float(robot.five_bar.torque_limit or DEFAULT_TORQUE_LIMIT),
         uncertainty=unc)
     period = spec.period if spec.period > 0.0 else 1e-3

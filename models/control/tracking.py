@@ -71,6 +71,12 @@ The estimate ``δ`` is the law's state: the controller block
 (:class:`blocks.computed_torque_controller.SingularityRobustComputedTorqueController`)
 keeps it as discrete state (output ``model_correction``) and calls :meth:`step` each
 tick. Scalar-generic (float, AutoDiffXd); about 10 µs a tick on floats.
+
+The slotted five-bar's ``robust_tracking`` (:class:`models.control.lpjts.SlottedTrackingLaw`)
+is the same three pieces on its LPJTS law: (S) is its ``slot_share`` projection, (P) and
+(A) are :func:`predicted_measurement`, :func:`filtered_tracking_error` and
+:func:`adapted_correction` below, with the platform's and the guide's share of the torque
+as the third column.
 """
 
 from __future__ import annotations
@@ -79,7 +85,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from models.control.computed_torque import ComputedTorque, ControlLaw, five_bar_torque
+from models.control.computed_torque import (
+    ComputedTorque,
+    ControlLaw,
+    JointGains,
+    five_bar_torque,
+)
 from models.control.computed_torque import outer_loop_acceleration as _outer_loop
 from models.scalar import unpack2, value_of
 
@@ -157,12 +168,8 @@ class TrackingControlLaw(ControlLaw):
         ``period`` [s] (held where ``σ_s < 1`` or ``period = 0``)."""
         q, q_dot, q_d = unpack2(q), unpack2(q_dot), unpack2(q_d)
         q_dot_d, q_ddot_d = unpack2(q_dot_d), unpack2(q_ddot_d)
-        hq, hv = self.position_lag, self.velocity_lag
-        if hq > 0.0 or hv > 0.0:  # (P): the measurement brought to the present
-            half = 0.5 * hq * hq
-            q = (q[0] + hq * q_dot[0] + half * q_ddot_d[0],
-                 q[1] + hq * q_dot[1] + half * q_ddot_d[1])
-            q_dot = (q_dot[0] + hv * q_ddot_d[0], q_dot[1] + hv * q_ddot_d[1])
+        q, q_dot = predicted_measurement(q, q_dot, q_ddot_d, self.position_lag,
+                                         self.velocity_lag)
         u = _outer_loop(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
         model = self.model
         base = five_bar_torque(model, kind="robust_tracking", x=x, x_dot=x_dot, q=q,
@@ -188,15 +195,46 @@ class TrackingControlLaw(ControlLaw):
                 else value_of(base.inverse_condition) < margin)
         if rate == 0.0 or near:
             return base, (d0, d1, d2, d3, d4)
-        kp, kd, lam = self.gains.kp, self.gains.kd, self.filter_rate
-        ed0, ed1 = q_dot_d[0] - q_dot[0], q_dot_d[1] - q_dot[1]
-        # s = ė + λ e, with e = (u − q̈_d − Kd ė)/Kp the wrapped angle error of eq. (55).
-        s0 = ed0 + lam * (u[0] - q_ddot_d[0] - kd * ed0) / kp
-        s1 = ed1 + lam * (u[1] - q_ddot_d[1] - kd * ed1) / kp
-        b0, b1, b2, b3, b4 = self._bounds
-        return base, (_clip(d0 + rate * y00 * s0, b0), _clip(d1 + rate * y11 * s1, b1),
-                      _clip(d2 + rate * (y20 * s0 + y21 * s1), b2),
-                      _clip(d3 + rate * f1 * s0, b3), _clip(d4 + rate * f2 * s1, b4))
+        s0, s1 = filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, self.gains,
+                                         self.filter_rate)
+        return base, adapted_correction((d0, d1, d2, d3, d4), (y00, y11, y20, y21, f1, f2),
+                                        (s0, s1), rate, self._bounds)
+
+
+def predicted_measurement(q, q_dot, q_ddot_d, position_lag: float, velocity_lag: float):
+    """(P): the measured ``(q, q̇)`` (pairs) brought to the present over their known ages
+    ``position_lag``, ``velocity_lag`` [s] with the plan's ``q̈_d``; unchanged when both
+    are 0."""
+    hq, hv = position_lag, velocity_lag
+    if not (hq > 0.0 or hv > 0.0):
+        return q, q_dot
+    half = 0.5 * hq * hq
+    return ((q[0] + hq * q_dot[0] + half * q_ddot_d[0],
+             q[1] + hq * q_dot[1] + half * q_ddot_d[1]),
+            (q_dot[0] + hv * q_ddot_d[0], q_dot[1] + hv * q_ddot_d[1]))
+
+
+def filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, gains: JointGains, rate: float):
+    """``s = ė + λ e`` of (A) (``rate`` λ), with ``e = (u − q̈_d − Kd ė)/Kp`` the wrapped
+    angle error of eq. (55) that ``u`` was computed with."""
+    kp, kd = gains.kp, gains.kd
+    ed0, ed1 = q_dot_d[0] - q_dot[0], q_dot_d[1] - q_dot[1]
+    return (ed0 + rate * (u[0] - q_ddot_d[0] - kd * ed0) / kp,
+            ed1 + rate * (u[1] - q_ddot_d[1] - kd * ed1) / kp)
+
+
+def adapted_correction(correction, columns, error, rate: float, bounds) -> tuple:
+    """One explicit-Euler step of (A), ``δ ← clip(δ + γT Yᵀ s)`` on the box ``bounds``:
+    ``columns = (Z1 u1, Z2 u2, τ_x,1, τ_x,2, f1, f2)``, the nonzero entries of
+    ``Y = [(Z1 u1, 0), (0, Z2 u2), τ_x, (f1, 0), (0, f2)]``; ``error`` ``s``; ``rate``
+    ``γ T``."""
+    d0, d1, d2, d3, d4 = correction
+    y00, y11, y20, y21, f1, f2 = columns
+    s0, s1 = error
+    b0, b1, b2, b3, b4 = bounds
+    return (_clip(d0 + rate * y00 * s0, b0), _clip(d1 + rate * y11 * s1, b1),
+            _clip(d2 + rate * (y20 * s0 + y21 * s1), b2),
+            _clip(d3 + rate * f1 * s0, b3), _clip(d4 + rate * f2 * s1, b4))
 
 
 def tracking_lags(*, period: float, delay_samples: int, quantized: bool) -> tuple:

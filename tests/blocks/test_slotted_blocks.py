@@ -16,7 +16,8 @@ from blocks.slotted_computed_torque_controller import SlottedComputedTorqueContr
 from blocks.slotted_five_bar_plant import SlottedFiveBarPlant
 from blocks.slotted_trajectory_source import SlottedFiveBarTrajectorySource
 from models.control.computed_torque import JointGains
-from models.control.lpjts import LPJTS_PROJECTIONS, SlottedControlLaw
+from models.control.lpjts import LPJTS_PROJECTIONS, SlottedControlLaw, SlottedTrackingLaw
+from models.control.tracking import CORRECTION_NAMES
 from models.mechanisms.slotted_five_bar import SlottedFiveBar
 from models.planning.lpjts_trajectory import ArchTrajectory, violating_arch
 
@@ -249,3 +250,47 @@ def test_controller_refuses_the_five_bar_law():
 
     with pytest.raises(ValueError, match="SlottedControlLaw"):
         SlottedComputedTorqueController(law=ControlLaw(model=ROBOT.five_bar))
+
+
+SLOTTED_TRACKING = SlottedTrackingLaw(model=ROBOT, adaptation_gain=200.0, position_lag=1e-3,
+                                      velocity_lag=1.5e-3)
+
+
+def _tracking_args(state, inputs):
+    s, d = inputs["estimated_state"], inputs["desired_state"]
+    return dict(state=state._replace(q=s[:2], q_dot=s[2:]), q_d=d[:2], q_dot_d=d[2:],
+                q_ddot_d=inputs["desired_acceleration"])
+
+
+def test_sampled_tracking_controller_applies_the_held_correction_and_stores_the_next():
+    controller = SlottedComputedTorqueController(law=SLOTTED_TRACKING, period=1e-3)
+    assert controller.GetOutputPort("model_correction").size() == len(CORRECTION_NAMES)
+    simulator = Simulator(controller)
+    context = simulator.get_mutable_context()
+    state, inputs = _controller_inputs(0.1)
+    _fix(controller, context, inputs)
+    simulator.Initialize()  # the initialization update: δ0 = 0 → δ1
+    args = _tracking_args(state, inputs)
+    _, expected_first = SLOTTED_TRACKING.step(**args, correction=None, period=1e-3)
+    held = controller.GetOutputPort("model_correction").Eval(context)
+    np.testing.assert_allclose(held, expected_first, rtol=1e-12, atol=1e-15)
+    assert np.abs(held).max() > 0.0
+    simulator.AdvanceTo(1e-3)  # one tick: uses δ1, stores δ2
+    result, expected_second = SLOTTED_TRACKING.step(**args, correction=held, period=1e-3)
+    np.testing.assert_allclose(controller.GetOutputPort("actuation").Eval(context),
+                               result.torque, rtol=1e-12)
+    np.testing.assert_allclose(controller.GetOutputPort("model_correction").Eval(context),
+                               expected_second, rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("t", [0.1, 0.2995])
+def test_continuous_tracking_controller_keeps_the_correction_at_zero(t):
+    controller = SlottedComputedTorqueController(law=SLOTTED_TRACKING, period=0.0)
+    context = controller.CreateDefaultContext()
+    state, inputs = _controller_inputs(t)
+    _fix(controller, context, inputs)
+    expected = SLOTTED_TRACKING.torque(**_tracking_args(state, inputs))
+    np.testing.assert_allclose(controller.GetOutputPort("actuation").Eval(context),
+                               expected.torque, rtol=1e-12)
+    np.testing.assert_array_equal(controller.GetOutputPort("model_correction").Eval(context),
+                                  np.zeros(len(CORRECTION_NAMES)))

@@ -327,7 +327,17 @@ SLOTTED_ROWS = [
     (SLOTTED + "sensors: {slot_counts_per_revolution: 1.5}\n",
      r"sensors\.slot_counts_per_revolution = 1\.5 must be an integer"),
     (SLOTTED + "controller: {kind: pd}\n", r"controller\.kind = 'pd' is not one of "
-                                           r"\('robust', 'classical'\)"),
+                                           r"\('robust', 'classical', 'robust_tracking'\)"),
+    (SLOTTED + "controller: {kind: robust_tracking, projection: none}\n",
+     r"controller\.projection = 'none' does not apply to robust_tracking"),
+    (SLOTTED + "controller: {kind: robust_tracking, uncertainty: {mass: 0.99}}\n",
+     r"controller\.uncertainty\.mass = 0\.99 must be in \[0\.0, 0\.95\]"),
+    (SLOTTED + "controller: {uncertainty: {geometry: 0.001}}\n",
+     r"unknown key controller\.uncertainty\.geometry \(known keys"),
+    (SLOTTED + "controller: {kind: robust_tracking, tracking: {adaptation_gain: -1}}\n",
+     r"controller\.tracking\.adaptation_gain = -1(\.0)? must be ≥ 0"),
+    (SLOTTED + "controller: {kind: robust_tracking, tracking: {error_filter: 100.0}}\n",
+     r"controller: error_filter λ = 100\.0 must be in \(0, Kd = 60\.0\)"),
     (SLOTTED + "controller: {projection: half}\n", r"controller\.projection = 'half' is not one "
                                                    r"of \('paper', 'slot_share', 'none'\)"),
     (SLOTTED + "controller: {kind: classical, projection: none}\n",

@@ -192,6 +192,45 @@ def test_quantized_and_delayed_encoders_still_cross(sensors):
     np.testing.assert_allclose(theta, np.round(theta), atol=1e-6)
 
 
+#: A perturbed slotted robot as lpjts_robustness draws them (the controller's model wrong
+#: on every parameter the adaptation corrects), 2^17-count encoders and one sample of delay.
+PERTURBED = ("controller: {model_scale: {inertia: [1.08, 0.93], mass: 1.07, friction: 0.82,"
+             " slot_inertia: 1.15, slider_mass: 0.85}}\n"
+             "sensors: {encoder_counts_per_revolution: 131072, slot_counts_per_revolution:"
+             " 16384, delay_samples: 1}\n")
+
+
+def test_tracking_law_without_adaptation_and_prediction_is_the_slot_share_law():
+    """Two routes through the closed loop: robust_tracking with γ = 0 and no delay
+    prediction, and the robust law with the slot_share projection, give the same run."""
+    tracking = simulate(load_slotted_scenario(data=PERTURBED.replace(
+        "controller: {", "controller: {kind: robust_tracking, tracking: {adaptation_gain: "
+        "0.0, predict_delay: false}, ", 1)))
+    share = simulate(load_slotted_scenario(data=PERTURBED.replace(
+        "controller: {", "controller: {projection: slot_share, ", 1)))
+    for name in ("joint_state", "actuation", "passive_joint_state"):
+        np.testing.assert_array_equal(tracking.log[name], share.log[name])
+
+
+def test_adaptation_cuts_the_error_on_the_perturbed_robot():
+    """(A) learns the model error away from the pivot: on a perturbed model the adapted
+    law's joint error is well below the same law's with γ = 0 (on all 30 draws of
+    lpjts_robustness it is lower), one crossing, the correction moved, bounded torque."""
+    def run(gain):
+        return simulate(load_slotted_scenario(data=PERTURBED.replace(
+            "controller: {", "controller: {kind: robust_tracking, tracking: {adaptation_gain: "
+            f"{gain}}}, ", 1)))
+
+    fixed, adapted = run(0.0), run(20.0)
+    for result in (fixed, adapted):
+        assert result.failure is None and result.metrics["crossings"] == 1
+    assert np.all(fixed.log["model_correction"] == 0.0)
+    assert np.any(adapted.log["model_correction"] != 0.0)
+    ours, theirs = (r.metrics["max_joint_error_rad"] for r in (adapted, fixed))
+    assert ours < 0.85 * theirs, (ours, theirs)
+    assert adapted.metrics["peak_torque_Nm"] < 2.0
+
+
 BAD = [
     ("sensors: {slot_counts_per_revolution: -1}", "sensors.slot_counts_per_revolution = -1"),
     ("controller: {kind: pd}", "controller.kind = 'pd' is not one of"),
