@@ -468,16 +468,18 @@ def format_summary(summary: dict) -> str:
                        "AdvanceTo)")
     if summary.get("interrupted"):
         header += " (INTERRUPTED)"
+    width = max([10] + [len(group["kind"]) for group in summary["groups"]])
     lines = [header,
              "  max |q_d - q| [mrad]: median/95th/max over completed runs (no failure); "
              "peak |tau| [N·m] over all runs",
-             f"  {'kind':<10s} {'grid point':<24s} {'runs':>5s} {'success':>8s} "
+             f"  {'kind':<{width}s} {'grid point':<24s} {'runs':>5s} {'success':>8s} "
              f"{'|q_d-q| mrad':>20s} {'peak |tau| N·m':>20s}"]
     for group in summary["groups"]:
         error = group["max_joint_error_rad_completed"]
         torque = group["peak_torque_Nm"]
         lines.append(
-            f"  {group['kind']:<10s} {group['grid_point'] or 'all':<24s} {group['runs']:>5d} "
+            f"  {group['kind']:<{width}s} {group['grid_point'] or 'all':<24s} "
+            f"{group['runs']:>5d} "
             f"{100 * group['success_rate']:>7.1f}% "
             f"{_triple(error, 1e3, '{:.3g}'):>20s} {_triple(torque, 1.0, '{:.3g}'):>20s}")
         for reason in group["reasons"]:

@@ -115,6 +115,22 @@ class SlottedModelScaleConfig(ModelScaleConfig):
 
 
 @dataclass
+class SlottedTrackingConfig(TrackingConfig):
+    """``controller.kind: robust_tracking`` on the slotted five-bar
+    (:class:`~models.config.scenario.TrackingConfig`), with its own default
+    ``adaptation_gain`` γ = 300 (the five-bar's is 20): the arch leaves (A) about 0.2 s
+    away from the pivot (``|ρ| ≥ 2 ε_s``) before the window, against about 1 s on the
+    paper's plan. Measured on the 30 draws of ``lpjts_robustness`` at ``ε_p = ε_s =
+    5.13 mm``: γ = 20 / 100 / 300 / 1000 give a max joint error median 2.41 / 1.36 / 1.05
+    / 2.15 mrad and p95 6.36 / 3.35 / 2.29 / 3.25 mrad. Higher, (A) learns the encoders'
+    quantization and the delay's residual as a model error: on the exact model with
+    2^17-count encoders and one sample of delay the error is 0.46 / 0.89 / 2.72 mrad at
+    γ = 20 / 300 / 1000."""
+
+    adaptation_gain: float = 300.0
+
+
+@dataclass
 class SlottedUncertaintyConfig:
     """Declared bounds of the slotted controller's relative model error, each in [0, 0.95]
     (:class:`models.control.tracking.ModelUncertainty`): ``inertia`` on the five-bar's
@@ -147,7 +163,7 @@ class SlottedControllerConfig(ControllerSection):
     epsilon_p: float = 0.005
     epsilon_s: float = 0.005
     projection: str = "paper"
-    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    tracking: SlottedTrackingConfig = field(default_factory=SlottedTrackingConfig)
     uncertainty: SlottedUncertaintyConfig = field(default_factory=SlottedUncertaintyConfig)
 
     #: The kinds a scenario of this mechanism may name (campaigns check theirs at load).

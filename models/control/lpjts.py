@@ -246,7 +246,9 @@ class SlottedTrackingLaw(SlottedControlLaw):
       ``m_s``: exactly what is left of :func:`lpjts_torque`'s torque once ``Z u + f`` is
       taken out, since ``θ̈`` and ``ẍ`` do not depend on ``Z`` or ``f``). The columns
       ``Y = [(Z1 u1, 0), (0, Z2 u2), τ_r, (f1, 0), (0, f2)]`` and the gradient law
-      ``δ̇ = γ Yᵀ s`` on the box of ``uncertainty`` are the five-bar's
+      ``δ̇ = γ Yᵀ s`` on the box of ``uncertainty`` are the five-bar's (γ default 300:
+      the arch leaves (A) a fifth of the paper plan's time to learn,
+      :class:`models.config.slotted_scenario.SlottedTrackingConfig`)
       (:func:`models.control.tracking.adapted_correction`); ``uncertainty.mass`` bounds the
       one scale ``τ_r`` carries for ``m``, ``I3`` and ``m_s`` together. (A) runs where
       ``σ_s = 1`` (``|ρ| ≥ 2 ε_s``) or ``|ρ| ≥ learning_margin`` [m], and holds ``δ``
@@ -259,7 +261,7 @@ class SlottedTrackingLaw(SlottedControlLaw):
 
     kind: str = "robust_tracking"
     projection: str = "slot_share"
-    adaptation_gain: float = 20.0
+    adaptation_gain: float = 300.0
     error_filter: float | None = None
     uncertainty: ModelUncertainty = ModelUncertainty(mass=0.2)
     position_lag: float = 0.0

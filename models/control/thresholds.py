@@ -143,14 +143,16 @@ rate ``ṙ``, so the window ``r < 2ε`` lasts ``4ε/ṙ``:
 **Recommended** value (E): the admissible ``ε`` with the least predicted worst-case joint
 error, the largest ``|q_d − q|`` over the corners of (C) near every crossing, compared on
 :data:`RECOMMENDATION_POINTS` log-spaced values of the interval (``predicted_error`` in
-the result). A longer window lets the platform coast longer, so on the shipped plans it
-grows with ``ε`` and the recommendation is ``ε_min``; the torque bound there is the
-worst corner's, 2-9 % above the closed loop's on the paper's plans (see (C)). The swept
-errors agree: on ``second_crossing.yaml`` the paper's law's median max joint error is 7.0
-mrad at ε = 0.075 and 14.9 at 0.1, so the geometric mean of the ends (the previous rule)
-cost twice the best. With ``coast_kernel=False`` the recommendation is that geometric
-mean. An empty interval (``ε_min ≥ ε_max``) is reported as such, with the
-recommendation at ``ε_min`` (the torque bound is the hard one).
+the result); errors within :data:`RECOMMENDATION_TOLERANCE` (1 %) of the least are equal,
+and the narrowest of them wins (:func:`least_predicted_error`). A longer window lets the
+platform coast longer, so on the shipped plans it grows with ``ε`` and the recommendation
+is ``ε_min``; the torque bound there is the worst corner's, 2-9 % above the closed loop's
+on the paper's plans (see (C)). The swept errors agree: on ``second_crossing.yaml`` the
+paper's law's median max joint error is 7.0 mrad at ε = 0.075 and 14.9 at 0.1, so the
+geometric mean of the ends (the previous rule) cost twice the best. With
+``coast_kernel=False`` the recommendation is that geometric mean. An empty interval
+(``ε_min ≥ ε_max``) is reported as such, with the recommendation at ``ε_min`` (the torque
+bound is the hard one).
 
 **Validity, measured** (20 perturbed draws of ``epsilon_sweep`` /
 ``second_crossing_epsilon_sweep``, the tool given the draws' worst sensors, 2^17 counts
@@ -198,6 +200,19 @@ DEFAULT_TORQUE_LIMIT = 3.0
 WINDOW_MARGIN = 0.2
 #: Points of the admissible interval, log-spaced, where (E) compares the predicted error.
 RECOMMENDATION_POINTS = 9
+#: (E)'s resolution: predicted errors within this fraction of the least one are equal
+#: (below the accuracy of the bounds that make them), and the narrowest window wins.
+RECOMMENDATION_TOLERANCE = 0.01
+
+
+def least_predicted_error(candidates, errors) -> float:
+    """(E): the smallest of the ``candidates`` (increasing ``ε``) whose predicted error is
+    within :data:`RECOMMENDATION_TOLERANCE` of the least of ``errors``: the narrowest
+    window among the equally good (it keeps the least of the path on the kernel-free
+    model, which the bounds count only through (W))."""
+    errors = np.asarray(errors, float)
+    best = float(errors.min())
+    return float(candidates[int(np.argmax(errors <= best * (1.0 + RECOMMENDATION_TOLERANCE)))])
 #: Search range of the thresholds (the σ transition needs 0 < ε < 0.5).
 SEARCH_RANGE = (1e-3, 0.49)
 
@@ -804,8 +819,7 @@ def type2_thresholds(*, robot, model, trajectory, spec: LoopSpecification, kind:
         # (E): the admissible ε with the least predicted worst-case joint error.
         grid = np.geomspace(lower, upper, RECOMMENDATION_POINTS)
         errors = [max(f(float(eps)) for f in coasted_errors) for eps in grid]
-        best = int(np.argmin(errors))
-        chosen["recommended"] = float(grid[best])
+        chosen["recommended"] = least_predicted_error(grid, errors)
         predicted = {"epsilon": [float(v) for v in grid], "max_joint_error_rad": errors}
     for d in details:
         d["window_at_recommended_s"] = 4.0 * chosen["recommended"] / d["inverse_condition_rate"]
@@ -969,7 +983,7 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
         # (E): the least predicted error, (U) at the crossing plus the window's (W).
         candidates = np.geomspace(eps_min, eps_max, RECOMMENDATION_POINTS)
         errors = [float(error[middle].max()) + window_error(float(eps)) for eps in candidates]
-        chosen["recommended"] = float(candidates[int(np.argmin(errors))])
+        chosen["recommended"] = least_predicted_error(candidates, errors)
         predicted = {"epsilon": [float(v) for v in candidates], "max_joint_error_rad": errors}
     return {"epsilon_p": chosen, "epsilon_s": dict(chosen), "unit": "m",
             **({"predicted_error": predicted} if predicted else {}),

@@ -69,7 +69,8 @@ SHIPPED_EXPECTED = {
     "paper_robustness": (100, 1, ["robust", "classical", "pd"], "five_bar"),
     "epsilon_sweep": (20, 14, ["robust"], "five_bar"),
     "controller_comparison": (100, 1, ["robust", "tvlqr", "pd", "classical"], "five_bar"),
-    "lpjts_robustness": (30, 1, ["robust", "classical"], "slotted_five_bar"),
+    "lpjts_robustness": (30, 1, ["robust", "classical", "robust_tracking"],
+                         "slotted_five_bar"),
     "calibration_robustness": (100, 1, ["robust"], "five_bar"),
     "crossing_validation": (30, 8, ["robust"], "five_bar"),  # 2 bases × 2 ε × 2 ω
     "calibration_validation": (30, 8, ["robust"], "five_bar"),
@@ -321,8 +322,8 @@ def test_the_draws_of_the_shipped_names_are_those_of_crc32_of_the_name():
     ("name: x\nseed: -1", r"seed = -1 must be a non-negative integer"),
     ("name: x\nkinds: [robust, fancy]", r"kinds: 'fancy' is not one of"),
     ("name: x\nbase_scenario_file: lpjts_arch.yaml\nkinds: [pd]",
-     r"kinds: 'pd' is not one of \('robust', 'classical'\) \(the controller kinds of "
-     r"slotted_five_bar"),
+     r"kinds: 'pd' is not one of \('robust', 'classical', 'robust_tracking'\) \(the "
+     r"controller kinds of slotted_five_bar"),
     ("name: x\nbase_scenario_file: lpjts_arch.yaml\ngrid: {epsilon: [0.1]}",
      r"grid\.epsilon \(alias of controller\.epsilon\): unknown key 'epsilon'"),
     ("name: x\nrandom: {mass_scale: {uniform: [1.1, 0.9]}}",

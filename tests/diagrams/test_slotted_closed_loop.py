@@ -221,7 +221,7 @@ def test_adaptation_cuts_the_error_on_the_perturbed_robot():
             "controller: {", "controller: {kind: robust_tracking, tracking: {adaptation_gain: "
             f"{gain}}}, ", 1)))
 
-    fixed, adapted = run(0.0), run(20.0)
+    fixed, adapted = run(0.0), run(300.0)
     for result in (fixed, adapted):
         assert result.failure is None and result.metrics["crossings"] == 1
     assert np.all(fixed.log["model_correction"] == 0.0)

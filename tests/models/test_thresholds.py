@@ -28,6 +28,7 @@ from models.control.thresholds import (
     impulse_response_rate,
     interval,
     joint_mobility,
+    least_predicted_error,
     open_loop_window_profile,
     select_thresholds,
     settling_time,
@@ -35,6 +36,18 @@ from models.control.thresholds import (
 )
 from models.control.tracking import ModelUncertainty, TrackingControlLaw
 from models.mechanisms.five_bar import FiveBar
+
+
+@pytest.mark.parametrize("errors, expected", [
+    ([3.0, 2.0, 1.0, 4.0], 2),           # a strict least error
+    ([1.0, 1.0, 1.0], 0),                # flat: the narrowest window
+    ([1.005, 1.0, 1.2], 0),              # within 1 % of the least: equal, narrowest wins
+    ([1.02, 1.0, 1.2], 1),               # 2 % above it: not equal
+    ([2.0, 1.0, 1.0, 1.005], 1),         # ties after the start: the first of them
+])
+def test_recommendation_is_the_narrowest_window_among_the_least_errors(errors, expected):
+    candidates = np.geomspace(0.05, 0.2, len(errors))
+    assert least_predicted_error(candidates, errors) == candidates[expected]
 
 
 @pytest.mark.parametrize("omega, zeta", [(30.0, 1.0), (20.0, 0.7), (40.0, 1.5)])
