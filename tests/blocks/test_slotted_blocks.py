@@ -262,25 +262,15 @@ def _tracking_args(state, inputs):
                 q_ddot_d=inputs["desired_acceleration"])
 
 
-def test_sampled_tracking_controller_applies_the_held_correction_and_stores_the_next():
+def test_sampled_tracking_controller_applies_the_held_correction_and_stores_the_next(
+        check_held_correction):
     controller = SlottedComputedTorqueController(law=SLOTTED_TRACKING, period=1e-3)
     assert controller.GetOutputPort("model_correction").size() == len(CORRECTION_NAMES)
-    simulator = Simulator(controller)
-    context = simulator.get_mutable_context()
     state, inputs = _controller_inputs(0.1)
-    _fix(controller, context, inputs)
-    simulator.Initialize()  # the initialization update: δ0 = 0 → δ1
     args = _tracking_args(state, inputs)
-    _, expected_first = SLOTTED_TRACKING.step(**args, correction=None, period=1e-3)
-    held = controller.GetOutputPort("model_correction").Eval(context)
-    np.testing.assert_allclose(held, expected_first, rtol=1e-12, atol=1e-15)
-    assert np.abs(held).max() > 0.0
-    simulator.AdvanceTo(1e-3)  # one tick: uses δ1, stores δ2
-    result, expected_second = SLOTTED_TRACKING.step(**args, correction=held, period=1e-3)
-    np.testing.assert_allclose(controller.GetOutputPort("actuation").Eval(context),
-                               result.torque, rtol=1e-12)
-    np.testing.assert_allclose(controller.GetOutputPort("model_correction").Eval(context),
-                               expected_second, rtol=1e-12, atol=1e-15)
+    check_held_correction(
+        controller, lambda context: _fix(controller, context, inputs),
+        lambda correction: SLOTTED_TRACKING.step(**args, correction=correction, period=1e-3))
 
 
 @pytest.mark.parametrize("t", [0.1, 0.2995])

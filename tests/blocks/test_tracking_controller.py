@@ -5,7 +5,6 @@ continuous time keeps δ = 0; AutoDiffXd conversion keeps the state."""
 import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.systems.analysis import Simulator
 
 from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
 from models.control.tracking import CORRECTION_NAMES, TrackingControlLaw
@@ -39,24 +38,14 @@ def _law_args(inputs):
                 q_ddot_d=inputs["desired_acceleration"])
 
 
-def test_sampled_block_applies_the_held_correction_and_stores_the_next():
+def test_sampled_block_applies_the_held_correction_and_stores_the_next(
+        check_held_correction):
     controller = SingularityRobustComputedTorqueController(law=LAW, period=1e-3)
     assert controller.GetOutputPort("model_correction").size() == len(CORRECTION_NAMES)
-    simulator = Simulator(controller)
-    context = simulator.get_mutable_context()
     inputs = _inputs(0.2)
-    _fix(controller, context, inputs)
-    simulator.Initialize()  # the initialization update: δ0 = 0 → δ1
-    _, expected_first = LAW.step(**_law_args(inputs), correction=None, period=1e-3)
-    held = controller.GetOutputPort("model_correction").Eval(context)
-    np.testing.assert_allclose(held, expected_first, rtol=1e-12, atol=1e-15)
-    assert np.abs(held).max() > 0.0
-    simulator.AdvanceTo(1e-3)  # one tick: uses δ1, stores δ2
-    result, expected_second = LAW.step(**_law_args(inputs), correction=held, period=1e-3)
-    np.testing.assert_allclose(controller.GetOutputPort("actuation").Eval(context),
-                               result.torque, rtol=1e-12)
-    np.testing.assert_allclose(controller.GetOutputPort("model_correction").Eval(context),
-                               expected_second, rtol=1e-12, atol=1e-15)
+    check_held_correction(
+        controller, lambda context: _fix(controller, context, inputs),
+        lambda correction: LAW.step(**_law_args(inputs), correction=correction, period=1e-3))
 
 
 @pytest.mark.parametrize("t", [0.1, 0.3486])
