@@ -124,8 +124,8 @@ class SlottedTrackingConfig(TrackingConfig):
     5.13 mm``: γ = 20 / 100 / 300 / 1000 give a max joint error median 2.41 / 1.36 / 1.05
     / 2.15 mrad and p95 6.36 / 3.35 / 2.29 / 3.25 mrad. Higher, (A) learns the encoders'
     quantization and the delay's residual as a model error: on the exact model with
-    2^17-count encoders and one sample of delay the error is 0.46 / 0.89 / 2.72 mrad at
-    γ = 20 / 300 / 1000."""
+    2^17-count encoders, a 2^12-count slot encoder and one sample of delay the error is
+    0.46 / 0.89 / 2.72 mrad at γ = 20 / 300 / 1000."""
 
     adaptation_gain: float = 300.0
 
