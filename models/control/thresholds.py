@@ -896,11 +896,13 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
     slotted robot's mobility (:func:`slot_joint_mobility`) against ``e_b``. (T3): the
     window lasts ``4ε/|ρ̇(t_s)|`` ≤ the settling time. (E): the recommendation is the
     admissible ``ε`` with the least predicted error, (U) at the crossing plus (W).
+    ``uncertainty``: default the scenario's ``controller.uncertainty`` (``mass`` there
+    bounds the platform's and the guide's share of the torque, the "rest" above).
     """
     from_setup = setup.scenario.controller
     robot, model, arch = setup.robot, setup.controller_model, setup.trajectory
     sensors = setup.sensors
-    unc = uncertainty or ModelUncertainty()
+    unc = uncertainty or from_setup.uncertainty.to_uncertainty()
     spec = LoopSpecification(
         gains=setup.law.gains, period=from_setup.period,
         counts_per_revolution=sensors.encoder_counts_per_revolution,

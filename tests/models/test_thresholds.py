@@ -334,6 +334,19 @@ def test_lpjts_tool_on_the_arch(capsys):
     assert result["epsilon_p"]["recommended"] == pytest.approx(result["epsilon_p"]["min"])
 
 
+def test_lpjts_tool_reads_the_declared_uncertainty(capsys):
+    """A larger declared error on the platform's and the guide's share widens (U), so
+    (T1) needs a wider window (ε_min up); (T2)'s budget does not depend on it."""
+    def declared(mass):
+        assert thresholds_main(["--scenario", "models/scenarios/lpjts_arch.yaml", "--set",
+                                f"controller.uncertainty.mass={mass}"]) == 0
+        return json.loads(capsys.readouterr().out)["epsilon_p"]
+
+    small, large = declared(0.05), declared(0.4)
+    assert large["min"] > small["min"]
+    assert large["max"] == pytest.approx(small["max"])
+
+
 def test_robust_tracking_scenario_keys():
     scenario = load_scenario()
     scenario.controller.kind = "robust_tracking"
