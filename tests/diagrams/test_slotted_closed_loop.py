@@ -214,7 +214,7 @@ def test_tracking_law_without_adaptation_and_prediction_is_the_slot_share_law():
 
 def test_adaptation_cuts_the_error_on_the_perturbed_robot():
     """(A) learns the model error away from the pivot: on a perturbed model the adapted
-    law's joint error is well below the same law's with γ = 0 (on all 30 draws of
+    law's joint error is less than half the same law's with γ = 0 (on all 30 draws of
     lpjts_robustness it is lower), one crossing, the correction moved, bounded torque."""
     def run(gain):
         return simulate(load_slotted_scenario(data=PERTURBED.replace(
@@ -227,7 +227,7 @@ def test_adaptation_cuts_the_error_on_the_perturbed_robot():
     assert np.all(fixed.log["model_correction"] == 0.0)
     assert np.any(adapted.log["model_correction"] != 0.0)
     ours, theirs = (r.metrics["max_joint_error_rad"] for r in (adapted, fixed))
-    assert ours < 0.85 * theirs, (ours, theirs)
+    assert ours < 0.5 * theirs, (ours, theirs)
     assert adapted.metrics["peak_torque_Nm"] < 2.0
 
 
