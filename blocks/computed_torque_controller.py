@@ -6,18 +6,20 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from blocks.sampled_law import declare_sampled_law, law_outputs, require_finite_inputs
+from blocks.sampled_law import (
+    CORRECTION_OUTPUT,
+    declare_sampled_law,
+    held_correction,
+    law_outputs,
+    require_finite_inputs,
+)
 from blocks.scalar_types import SCALAR_TYPES
 from models.control.computed_torque import ControlLaw
-from models.control.tracking import CORRECTION_NAMES, TrackingControlLaw
+from models.control.tracking import TrackingControlLaw
 
 _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration", 2),
            ("estimated_end_effector_state", 4))
 _DIAGNOSTICS = (("sigma", 1), ("sigma_s", 1), ("inverse_condition", 1))
-#: The extra output (and discrete state) of a ``robust_tracking`` law: its correction δ.
-_CORRECTION = (("model_correction", len(CORRECTION_NAMES)),)
-#: Index of the ``model_correction`` state group (one group per output, in order).
-_CORRECTION_GROUP = 2 + len(_DIAGNOSTICS)
 
 
 @TemplateSystem.define("SingularityRobustComputedTorqueController_", T_list=SCALAR_TYPES)
@@ -82,7 +84,7 @@ def SingularityRobustComputedTorqueController_(T):
             self._tracking = isinstance(law, TrackingControlLaw)
             declare_sampled_law(self, BasicVector_[T], law=law, law_type=ControlLaw,
                                 period=period, torque_limit=torque_limit, inputs=_INPUTS,
-                                diagnostics=_DIAGNOSTICS + (_CORRECTION if self._tracking
+                                diagnostics=_DIAGNOSTICS + (CORRECTION_OUTPUT if self._tracking
                                                             else ()),
                                 compute=self._compute)
 
@@ -109,10 +111,7 @@ def SingularityRobustComputedTorqueController_(T):
 
         def _compute_tracking(self, context, state, desired, q_ddot_d, end_effector):
             """``[τ, τ demanded, σ, σ_s, 1/κ, δ_next]`` with the held correction ``δ``."""
-            if self.period > 0.0:
-                correction = context.get_discrete_state(_CORRECTION_GROUP).CopyToVector().tolist()
-            else:
-                correction = None
+            correction = held_correction(self, context, _DIAGNOSTICS)
             result, following = self.law.step(
                 x=end_effector[:2], x_dot=end_effector[2:], q=state[:2], q_dot=state[2:],
                 q_d=desired[:2], q_dot_d=desired[2:], q_ddot_d=q_ddot_d,

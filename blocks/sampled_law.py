@@ -16,11 +16,25 @@ import math
 
 import numpy as np
 
+from models.control.tracking import CORRECTION_NAMES
 from models.scalar import value_of
 
 _isfinite = math.isfinite
 
 TORQUE_OUTPUTS = (("actuation", 2), ("demanded_actuation", 2))
+#: The extra output (and discrete state group) of a ``robust_tracking`` law, declared
+#: after its diagnostics: its model correction δ.
+CORRECTION_OUTPUT = (("model_correction", len(CORRECTION_NAMES)),)
+
+
+def held_correction(system, context, diagnostics) -> list | None:
+    """The correction δ a sampled ``robust_tracking`` block holds (its
+    :data:`CORRECTION_OUTPUT` group, after :data:`TORQUE_OUTPUTS` and ``diagnostics``);
+    ``None`` in continuous time (δ stays 0)."""
+    if not system.period > 0.0:
+        return None
+    group = len(TORQUE_OUTPUTS) + len(diagnostics)
+    return context.get_discrete_state(group).CopyToVector().tolist()
 
 
 class ControllerDivergenceError(RuntimeError):

@@ -7,20 +7,21 @@ import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from blocks.sampled_law import ControllerDivergenceError, declare_sampled_law, law_outputs
+from blocks.sampled_law import (
+    CORRECTION_OUTPUT,
+    ControllerDivergenceError,
+    declare_sampled_law,
+    held_correction,
+    law_outputs,
+)
 from blocks.scalar_types import SCALAR_TYPES
 from models.control.lpjts import SlottedControlLaw, SlottedTrackingLaw
-from models.control.tracking import CORRECTION_NAMES
 from models.mechanisms.slotted_five_bar import SlottedState
 from models.scalar import value_of
 
 _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration", 2),
            ("estimated_end_effector_state", 4), ("estimated_passive_joint_state", 4))
 _DIAGNOSTICS = (("sigma_p", 1), ("sigma_s", 1), ("inverse_condition", 1))
-#: The extra output (and discrete state) of a ``robust_tracking`` law: its correction δ.
-_CORRECTION = (("model_correction", len(CORRECTION_NAMES)),)
-#: Index of the ``model_correction`` state group (one group per output, in order).
-_CORRECTION_GROUP = 2 + len(_DIAGNOSTICS)
 
 
 @TemplateSystem.define("SlottedComputedTorqueController_", T_list=SCALAR_TYPES)
@@ -95,7 +96,7 @@ def SlottedComputedTorqueController_(T):
             self._tracking = isinstance(law, SlottedTrackingLaw)
             declare_sampled_law(self, BasicVector_[T], law=law, law_type=SlottedControlLaw,
                                 period=period, torque_limit=torque_limit, inputs=_INPUTS,
-                                diagnostics=_DIAGNOSTICS + (_CORRECTION if self._tracking
+                                diagnostics=_DIAGNOSTICS + (CORRECTION_OUTPUT if self._tracking
                                                             else ()),
                                 compute=self._compute)
 
@@ -118,11 +119,10 @@ def SlottedComputedTorqueController_(T):
             following = ()
             try:
                 if self._tracking:
-                    correction = (context.get_discrete_state(_CORRECTION_GROUP)
-                                  .CopyToVector().tolist() if self.period > 0.0 else None)
                     result, following = self.law.step(
                         state=state, q_d=desired[:2], q_dot_d=desired[2:], q_ddot_d=q_ddot_d,
-                        correction=correction, period=self.period)
+                        correction=held_correction(self, context, _DIAGNOSTICS),
+                        period=self.period)
                 else:
                     result = self.law.torque(state=state, q_d=desired[:2],
                                              q_dot_d=desired[2:], q_ddot_d=q_ddot_d)

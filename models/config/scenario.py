@@ -256,20 +256,32 @@ class TvlqrConfig:
 
 
 @dataclass
-class UncertaintyConfig:
-    """Declared bounds of the controller's relative model error, each in [0, 1)
-    (:class:`models.control.tracking.ModelUncertainty`): ``inertia`` on ``Z_ii``,
-    ``mass`` on the platform's mass, ``friction`` on the friction torques. They bound the
-    adaptation of ``robust_tracking`` and enter the threshold selection
-    (``python -m diagrams.thresholds``). Calibration bounds: ``geometry`` [m] on each
+class ParameterUncertaintyConfig:
+    """Declared bounds of the controller's relative error on its dynamic parameters, each
+    in [0, 0.95] (:class:`models.control.tracking.ModelUncertainty`): ``inertia`` on
+    ``Z_ii``, ``mass`` on the platform's mass, ``friction`` on the friction torques. They
+    bound the adaptation of ``robust_tracking`` and enter the threshold selection
+    (``python -m diagrams.thresholds``)."""
+
+    inertia: float = 0.1
+    mass: float = 0.1
+    friction: float = 0.2
+
+    def to_uncertainty(self) -> ModelUncertainty:
+        for name in ("inertia", "mass", "friction"):
+            check_range(f"controller.uncertainty.{name}", getattr(self, name), 0.0, 0.95)
+        return ModelUncertainty(inertia=self.inertia, mass=self.mass, friction=self.friction)
+
+
+@dataclass
+class UncertaintyConfig(ParameterUncertaintyConfig):
+    """The five-bar's declared bounds: the dynamic parameters'
+    (:class:`ParameterUncertaintyConfig`) and its calibration's: ``geometry`` [m] on each
     base-joint coordinate and each link length of the controller's model, ``encoder_offset``
     [rad] on each encoder's zero (default 0: exact); the estimator widens its ambiguity
     distance to the branch separation they allow at the locus
     (:func:`models.estimation.forward_geometry.locus_margin_tolerance`)."""
 
-    inertia: float = 0.1
-    mass: float = 0.1
-    friction: float = 0.2
     geometry: float = 0.0
     encoder_offset: float = 0.0
 
@@ -278,13 +290,12 @@ class UncertaintyConfig:
     MAX_ENCODER_OFFSET = 0.1
 
     def to_uncertainty(self) -> ModelUncertainty:
-        for name in ("inertia", "mass", "friction"):
-            check_range(f"controller.uncertainty.{name}", getattr(self, name), 0.0, 0.95)
+        uncertainty = super().to_uncertainty()
         check_range("controller.uncertainty.geometry", self.geometry, 0.0, self.MAX_GEOMETRY,
                     "m")
         check_range("controller.uncertainty.encoder_offset", self.encoder_offset, 0.0,
                     self.MAX_ENCODER_OFFSET, "rad")
-        return ModelUncertainty(inertia=self.inertia, mass=self.mass, friction=self.friction)
+        return uncertainty
 
 
 @dataclass

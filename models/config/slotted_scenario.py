@@ -19,7 +19,12 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump_typed
 
 from models.config.loading import parse_yaml_mapping, read_yaml_mapping, typed_from_data
-from models.config.scenario import SCENARIO_DIRECTORY, RobotConfig, TrackingConfig
+from models.config.scenario import (
+    SCENARIO_DIRECTORY,
+    ParameterUncertaintyConfig,
+    RobotConfig,
+    TrackingConfig,
+)
 from models.config.sections import (
     ControllerSection,
     ModelScaleConfig,
@@ -43,7 +48,7 @@ from models.control.lpjts import (
     SlottedControlLaw,
     SlottedTrackingLaw,
 )
-from models.control.tracking import ModelUncertainty, tracking_lags
+from models.control.tracking import tracking_lags
 from models.mechanisms.slotted_five_bar import THETA_SOURCES, SlottedFiveBar
 from models.planning.lpjts_trajectory import ArchSpecification, ArchTrajectory
 
@@ -131,21 +136,13 @@ class SlottedTrackingConfig(TrackingConfig):
 
 
 @dataclass
-class SlottedUncertaintyConfig:
-    """Declared bounds of the slotted controller's relative model error, each in [0, 0.95]
-    (:class:`models.control.tracking.ModelUncertainty`): ``inertia`` on the five-bar's
-    ``Z_ii``, ``mass`` on the platform's and the guide's share of the torque (``m``,
-    ``I3``, ``m_s`` together), ``friction`` on the friction torques. They bound the
-    adaptation of ``robust_tracking``."""
+class SlottedUncertaintyConfig(ParameterUncertaintyConfig):
+    """The slotted controller's declared bounds
+    (:class:`~models.config.scenario.ParameterUncertaintyConfig`), ``mass`` on the
+    platform's and the guide's share of the torque (``m``, ``I3``, ``m_s`` together),
+    default 0.2 as ``lpjts_robustness`` draws the guide."""
 
-    inertia: float = 0.1
     mass: float = 0.2
-    friction: float = 0.2
-
-    def to_uncertainty(self) -> ModelUncertainty:
-        for name in ("inertia", "mass", "friction"):
-            check_range(f"controller.uncertainty.{name}", getattr(self, name), 0.0, 0.95)
-        return ModelUncertainty(inertia=self.inertia, mass=self.mass, friction=self.friction)
 
 
 @dataclass

@@ -22,7 +22,11 @@ from models.control.generic import check_threshold, proximity_blend
 from models.control.tracking import (
     ModelUncertainty,
     adapted_correction,
+    apply_correction,
+    check_adaptation,
+    error_filter_rate,
     filtered_tracking_error,
+    learns,
     predicted_measurement,
 )
 from models.mechanisms.slotted_five_bar import SlottedFiveBar, SlottedState
@@ -275,19 +279,15 @@ class SlottedTrackingLaw(SlottedControlLaw):
         if self.projection != "slot_share":
             raise ValueError(f"robust_tracking uses the slot_share projection, got "
                              f"projection {self.projection!r}")
-        if not (np.isfinite(self.adaptation_gain) and self.adaptation_gain >= 0.0):
-            raise ValueError(f"adaptation_gain must be ≥ 0, got {self.adaptation_gain}")
-        if not 0.0 < self.filter_rate < self.gains.kd:
-            raise ValueError(f"error_filter λ = {self.filter_rate} must be in (0, Kd = "
-                             f"{self.gains.kd}) (strict positive realness of "
-                             "(p + λ)/(p² + Kd p + Kp))")
+        check_adaptation(self.adaptation_gain, self.filter_rate, self.gains)
         if not (self.position_lag >= 0.0 and self.velocity_lag >= 0.0):
             raise ValueError(f"lags must be ≥ 0 s, got {self.position_lag}, "
                              f"{self.velocity_lag}")
+        object.__setattr__(self, "_bounds", self.uncertainty.correction_bounds())
 
     @property
     def filter_rate(self) -> float:
-        return float(self.gains.kp ** 0.5 if self.error_filter is None else self.error_filter)
+        return error_filter_rate(self.gains, self.error_filter)
 
     def torque(self, *, state: SlottedState, q_d, q_dot_d, q_ddot_d,
                correction=None) -> LPJTSComputedTorque:
@@ -310,22 +310,17 @@ class SlottedTrackingLaw(SlottedControlLaw):
                             epsilon_s=self.epsilon_s,
                             friction_smoothing_velocity=self.friction_smoothing_velocity,
                             projection="slot_share")
-        d = (0.0,) * 5 if correction is None else tuple(correction)
         z1, z2 = fb.proximal_inertias
         f1, f2 = fb.friction_terms(q_dot_d, self.friction_smoothing_velocity)
         y00, y11 = z1 * u[0], z2 * u[1]
-        t0, t1 = base.torque[0], base.torque[1]
-        r0, r1 = t0 - y00 - f1, t1 - y11 - f2       # τ_r: the platform's and the guide's
-        tau = base.torque
-        tau[0] = t0 + d[0] * y00 + d[2] * r0 + d[3] * f1
-        tau[1] = t1 + d[1] * y11 + d[2] * r1 + d[4] * f2
+        # τ_r, the platform's and the guide's share: the rest of the torque.
+        r0, r1 = base.torque[0] - y00 - f1, base.torque[1] - y11 - f2
+        columns = (y00, y11, r0, r1, f1, f2)
+        d = apply_correction(base.torque, correction, columns)
         rate = self.adaptation_gain * period
-        margin = self.learning_margin
-        near = (value_of(base.sigma_s) < 1.0 if margin is None
-                else value_of(base.inverse_condition) < margin)
-        if rate == 0.0 or near:
+        if rate == 0.0 or not learns(base.sigma_s, base.inverse_condition,
+                                     self.learning_margin):
             return base, d
         error = filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, self.gains,
                                         self.filter_rate)
-        return base, adapted_correction(d, (y00, y11, r0, r1, f1, f2), error, rate,
-                                        self.uncertainty.correction_bounds())
+        return base, adapted_correction(d, columns, error, rate, self._bounds)

@@ -846,6 +846,12 @@ def _inverse_condition_rate(robot, trajectory, t_s, dt) -> float:
     return float(sum(values) / (2.0 * dt))
 
 
+def predicts_delay(controller) -> bool:
+    """Whether the scenario's law brings the encoder sample to the present (``robust_tracking``
+    with ``tracking.predict_delay``, either mechanism)."""
+    return controller.kind == "robust_tracking" and controller.tracking.predict_delay
+
+
 def loop_specification(setup, *, coast_kernel: bool = True) -> LoopSpecification:
     """The :class:`LoopSpecification` of a validated five-bar setup: its gains, period,
     encoders, whether its law predicts the delay (``robust_tracking`` with
@@ -854,7 +860,7 @@ def loop_specification(setup, *, coast_kernel: bool = True) -> LoopSpecification
     ``controller.uncertainty``."""
     c, sensors = setup.controller, setup.sensors
     tracking = c.kind == "robust_tracking"
-    predicts = tracking and c.tracking.predict_delay
+    predicts = predicts_delay(c)
     u = c.uncertainty
     law = setup.law
     return LoopSpecification(
@@ -907,7 +913,7 @@ def lpjts_thresholds(setup, *, uncertainty: ModelUncertainty | None = None) -> d
         gains=setup.law.gains, period=from_setup.period,
         counts_per_revolution=sensors.encoder_counts_per_revolution,
         delay_samples=sensors.delay_samples,
-        predicts_delay=getattr(setup.law, "position_lag", 0.0) > 0.0,
+        predicts_delay=predicts_delay(from_setup),
         torque_limit=float(robot.five_bar.torque_limit or DEFAULT_TORQUE_LIMIT),
         uncertainty=unc)
     period = spec.period if spec.period > 0.0 else 1e-3

@@ -144,17 +144,12 @@ class TrackingControlLaw(ControlLaw):
         super().__post_init__()
         if self.kind != "robust_tracking":
             raise ValueError(f"TrackingControlLaw is kind 'robust_tracking', got {self.kind!r}")
-        if not (np.isfinite(self.adaptation_gain) and self.adaptation_gain >= 0.0):
-            raise ValueError(f"adaptation_gain must be ≥ 0, got {self.adaptation_gain}")
-        lam = self.filter_rate
-        if not 0.0 < lam < self.gains.kd:
-            raise ValueError(f"error_filter λ = {lam} must be in (0, Kd = {self.gains.kd}) "
-                             "(strict positive realness of (p + λ)/(p² + Kd p + Kp))")
+        check_adaptation(self.adaptation_gain, self.filter_rate, self.gains)
         object.__setattr__(self, "_bounds", self.uncertainty.correction_bounds())
 
     @property
     def filter_rate(self) -> float:
-        return float(self.gains.kp ** 0.5 if self.error_filter is None else self.error_filter)
+        return error_filter_rate(self.gains, self.error_filter)
 
     def torque(self, *, x, x_dot, q, q_dot, q_d, q_dot_d, q_ddot_d,
                correction=None) -> ComputedTorque:
@@ -176,29 +171,54 @@ class TrackingControlLaw(ControlLaw):
                                q_dot=q_dot, u=u, q_dot_d=q_dot_d, epsilon=self.epsilon,
                                epsilon_s=self.epsilon_s,
                                friction_smoothing_velocity=self.friction_smoothing_velocity)
-        if correction is None:
-            d0 = d1 = d2 = d3 = d4 = 0.0
-        else:
-            d0, d1, d2, d3, d4 = correction
         z1, z2 = model.proximal_inertias
         f1, f2 = model.friction_scalars(q_dot_d[0], q_dot_d[1],
                                         self.friction_smoothing_velocity)
-        y00, y11 = z1 * u[0], z2 * u[1]          # inertia columns
         y20, y21 = base.platform_torque.tolist()  # platform (mass) column
-        t0, t1 = base.torque.tolist()
-        tau = base.torque
-        tau[0] = t0 + d0 * y00 + d2 * y20 + d3 * f1
-        tau[1] = t1 + d1 * y11 + d2 * y21 + d4 * f2
+        columns = (z1 * u[0], z2 * u[1], y20, y21, f1, f2)
+        d = apply_correction(base.torque, correction, columns)
         rate = self.adaptation_gain * period
-        margin = self.learning_margin
-        near = (value_of(base.sigma_s) < 1.0 if margin is None
-                else value_of(base.inverse_condition) < margin)
-        if rate == 0.0 or near:
-            return base, (d0, d1, d2, d3, d4)
-        s0, s1 = filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, self.gains,
-                                         self.filter_rate)
-        return base, adapted_correction((d0, d1, d2, d3, d4), (y00, y11, y20, y21, f1, f2),
-                                        (s0, s1), rate, self._bounds)
+        if rate == 0.0 or not learns(base.sigma_s, base.inverse_condition,
+                                     self.learning_margin):
+            return base, d
+        error = filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, self.gains,
+                                        self.filter_rate)
+        return base, adapted_correction(d, columns, error, rate, self._bounds)
+
+
+def error_filter_rate(gains: JointGains, error_filter: float | None) -> float:
+    """λ of ``s = ė + λ e`` [1/s]: ``error_filter``, default ``ωn = √Kp``."""
+    return float(gains.kp ** 0.5 if error_filter is None else error_filter)
+
+
+def check_adaptation(adaptation_gain: float, filter_rate: float, gains: JointGains) -> None:
+    """``ValueError`` unless γ ≥ 0 (finite) and ``0 < λ < Kd`` (strict positive realness
+    of ``(p + λ)/(p² + Kd p + Kp)``, what (A)'s convergence argument needs)."""
+    if not (np.isfinite(adaptation_gain) and adaptation_gain >= 0.0):
+        raise ValueError(f"adaptation_gain must be ≥ 0, got {adaptation_gain}")
+    if not 0.0 < filter_rate < gains.kd:
+        raise ValueError(f"error_filter λ = {filter_rate} must be in (0, Kd = {gains.kd}) "
+                         "(strict positive realness of (p + λ)/(p² + Kd p + Kp))")
+
+
+def apply_correction(torque, correction, columns) -> tuple:
+    """``τ ← τ + Σ δ_k Y_k`` in place on the law's torque (2,), with ``columns`` as in
+    :func:`adapted_correction`; returns ``δ`` as a tuple (``None``: zeros, the given
+    model)."""
+    d = (0.0,) * len(CORRECTION_NAMES) if correction is None else tuple(correction)
+    y00, y11, y20, y21, f1, f2 = columns
+    t0, t1 = torque[0], torque[1]
+    torque[0] = t0 + d[0] * y00 + d[2] * y20 + d[3] * f1
+    torque[1] = t1 + d[1] * y11 + d[2] * y21 + d[4] * f2
+    return d
+
+
+def learns(sigma_s, inverse_condition, learning_margin: float | None) -> bool:
+    """Whether (A) runs: where ``σ_s = 1`` (``learning_margin`` ``None``), else where
+    ``1/κ ≥ learning_margin``; inside the window it holds ``δ``."""
+    if learning_margin is None:
+        return not value_of(sigma_s) < 1.0
+    return not value_of(inverse_condition) < learning_margin
 
 
 def predicted_measurement(q, q_dot, q_ddot_d, position_lag: float, velocity_lag: float):
