@@ -21,12 +21,9 @@ from models.control.computed_torque import JointGains, outer_loop_acceleration
 from models.control.generic import check_threshold, proximity_blend
 from models.control.tracking import (
     ModelUncertainty,
-    adapted_correction,
-    apply_correction,
     check_adaptation,
+    corrected_step,
     error_filter_rate,
-    filtered_tracking_error,
-    learns,
     predicted_measurement,
 )
 from models.mechanisms.slotted_five_bar import SlottedFiveBar, SlottedState
@@ -315,12 +312,5 @@ class SlottedTrackingLaw(SlottedControlLaw):
         y00, y11 = z1 * u[0], z2 * u[1]
         # τ_r, the platform's and the guide's share: the rest of the torque.
         r0, r1 = base.torque[0] - y00 - f1, base.torque[1] - y11 - f2
-        columns = (y00, y11, r0, r1, f1, f2)
-        d = apply_correction(base.torque, correction, columns)
-        rate = self.adaptation_gain * period
-        if rate == 0.0 or not learns(base.sigma_s, base.inverse_condition,
-                                     self.learning_margin):
-            return base, d
-        error = filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, self.gains,
-                                        self.filter_rate)
-        return base, adapted_correction(d, columns, error, rate, self._bounds)
+        return corrected_step(self, base, (y00, y11, r0, r1, f1, f2), correction, u=u,
+                              q_dot=q_dot, q_dot_d=q_dot_d, q_ddot_d=q_ddot_d, period=period)

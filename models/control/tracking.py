@@ -175,15 +175,25 @@ class TrackingControlLaw(ControlLaw):
         f1, f2 = model.friction_scalars(q_dot_d[0], q_dot_d[1],
                                         self.friction_smoothing_velocity)
         y20, y21 = base.platform_torque.tolist()  # platform (mass) column
-        columns = (z1 * u[0], z2 * u[1], y20, y21, f1, f2)
-        d = apply_correction(base.torque, correction, columns)
-        rate = self.adaptation_gain * period
-        if rate == 0.0 or not learns(base.sigma_s, base.inverse_condition,
-                                     self.learning_margin):
-            return base, d
-        error = filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, self.gains,
-                                        self.filter_rate)
-        return base, adapted_correction(d, columns, error, rate, self._bounds)
+        return corrected_step(self, base, (z1 * u[0], z2 * u[1], y20, y21, f1, f2),
+                              correction, u=u, q_dot=q_dot, q_dot_d=q_dot_d,
+                              q_ddot_d=q_ddot_d, period=period)
+
+
+def corrected_step(law, base, columns, correction, *, u, q_dot, q_dot_d, q_ddot_d, period):
+    """The end of a ``robust_tracking`` law's :meth:`step`, for either mechanism:
+    ``(base, δ_next)`` with ``base.torque`` corrected by ``δ`` in place
+    (:func:`apply_correction`) and ``δ`` stepped by (A) over ``period`` where the law
+    :func:`learns` (held otherwise, or when ``period = 0``). ``law`` gives γ, λ, the
+    gains, the learning margin and the box (``_bounds``); ``columns`` as in
+    :func:`adapted_correction`; ``u`` the outer loop's command and ``q̇`` the (predicted)
+    rate it was computed from."""
+    d = apply_correction(base.torque, correction, columns)
+    rate = law.adaptation_gain * period
+    if rate == 0.0 or not learns(base.sigma_s, base.inverse_condition, law.learning_margin):
+        return base, d
+    error = filtered_tracking_error(u, q_dot, q_dot_d, q_ddot_d, law.gains, law.filter_rate)
+    return base, adapted_correction(d, columns, error, rate, law._bounds)
 
 
 def error_filter_rate(gains: JointGains, error_filter: float | None) -> float:
