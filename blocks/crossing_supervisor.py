@@ -8,6 +8,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from models.estimation.crossing_validation import SUPERVISOR_REACTIONS
 from models.estimation.forward_geometry import end_effector_velocity_estimate
 from models.mechanisms.five_bar import FiveBar
+from models.planning.hold import hold_duration, hold_reference
 
 
 class CrossingSupervisor(LeafSystem):
@@ -35,29 +36,26 @@ class CrossingSupervisor(LeafSystem):
     (the validator found the robot in the other assembly mode than planned: after the
     window, or within it once the joints can no longer reach the locus in time), the
     supervisor latches the measured joints ``q_h``, ``q̇_h`` and the validated mode ``m``
-    (``x_h = FG_m(q_h)``, reported) and brings the joints to rest with a bounded
-    deceleration instead of a step to standstill (a step while the robot still moves is
-    a jump of the tracking error, i.e. of the torque, and the robot overshoots the hold
-    point by about ``|v|/(ω e)``, or runs on through the locus). Per joint, with
-    ``u = (t − t_h)/T_s``:
-
-        q_d = q_h + q̇_h T_s φ(u),   q̇_d = q̇_h φ'(u),   q̈_d = q̇_h φ''(u)/T_s,
-        φ(u) = u − u³ + u⁴/2 (u ≤ 1),  φ(u) = ½ (u > 1),
-        T_s = 1.5 max_j |q̇_h,j| / a_s                                                   (1)
-
-    (``φ'(0) = 1``, ``φ''(0) = φ'(1) = φ''(1) = 0``, ``max |φ''| = 1.5``: the reference
-    starts with the measured velocity and no acceleration step, its deceleration never
-    exceeds ``a_s`` = ``stop_deceleration`` [rad/s²], and it rests at
-    ``q_s = q_h + ½ T_s q̇_h``), then holds ``q_s``, ``q̇_d = q̈_d = 0``. Joint space: the
-    joints fix the end-effector in the actual mode, and the stop needs no inverse geometry
-    near the locus. The estimator's end-effector state is replaced by the validated
+    (``x_h = FG_m(q_h)``, reported) and holds the end-effector at ``x_h``: the joints stop
+    with a bounded deceleration and come back to ``q_h`` (eq. 1 of
+    :mod:`models.planning.hold`). A step to standstill while the robot still moves would be
+    a jump of the tracking error, i.e. of the torque, and the robot would overshoot the
+    hold point by about ``|v|/(ω e)``, or run on through the locus; a reference that only
+    brakes would park the robot a braking distance beyond ``x_h``. The reference starts
+    with the measured velocity and no acceleration step, its deceleration never exceeds
+    ``a_s`` = ``stop_deceleration`` [rad/s²], it goes out by at most ``(16/81) q̇_h T_s``
+    and is back at rest at ``q_h`` after ``T_s = Φ max_j |q̇_h,j| / a_s`` (``Φ = 3.94``),
+    then holds ``q_h``, ``q̇_d = q̈_d = 0``. Joint space: the joints fix the end-effector in
+    the actual mode, and the stop needs no inverse geometry near the locus. The
+    estimator's end-effector state is replaced by the validated
     branch's, ``x = FG_m(q)``, ``ẋ`` from ``q̇`` (kernel component blended towards 0 by
     ``σ(1/κ, ε)``), so the controller's assembly-mode-dependent model is the actual mode's.
     If the validator's mode turns to ``−m`` during the hold (the robot's momentum carried
     it through the locus before it stopped), the stop restarts from the measured state
-    then, in the new mode (``mode`` and ``t_s`` of ``supervisor_state`` say so; ``x_h``
-    stays the point of the detection). The torque is that of a computed-torque stop and
-    hold, saturated by the controller's ``torque_limit`` when one is set.
+    then, in the new mode, and comes back to where the restart found it (``mode`` and
+    ``t_s`` of ``supervisor_state`` say so; ``x_h`` stays the point of the detection). The
+    torque is that of a computed-torque stop and hold, saturated by the controller's
+    ``torque_limit`` when one is set.
 
     Ports: ``desired_state`` ``[q_d; q̇_d]`` [rad, rad/s] (4), ``desired_acceleration``
     [rad/s²] (2), ``estimated_end_effector_state`` ``[x; ẋ]`` [m, m/s] (4),
@@ -72,7 +70,7 @@ class CrossingSupervisor(LeafSystem):
     supervisor sees the robot through the encoders and that model only, as the validator.
     """
 
-    #: Default ``a_s`` [rad/s²] of eq. (1).
+    #: Default ``a_s`` [rad/s²] of eq. (1) of :mod:`models.planning.hold`.
     DEFAULT_STOP_DECELERATION = 200.0
 
     def __init__(self, *, robot: FiveBar, reaction: str = "none", period: float = 0.001,
@@ -124,18 +122,13 @@ class CrossingSupervisor(LeafSystem):
         if np.isnan(new[2]):
             new[2:4] = self.robot.forward_geometry(q, mode)
         new[4], new[5], new[6:8], new[8:10] = float(mode), context.get_time(), q, q_dot
-        new[10] = 1.5 * float(np.max(np.abs(q_dot))) / self.stop_deceleration
+        new[10] = hold_duration(q_dot, self.stop_deceleration)
         discrete_state.get_mutable_vector(self._state).set_value(new)
 
     def stop_reference(self, state, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(q_d, q̇_d, q̈_d)`` of eq. (1) at ``t`` for a ``supervisor_state``."""
-        q0, v0, duration = state[6:8], state[8:10], state[10]
-        if not duration > 0.0:
-            return q0.copy(), np.zeros(2), np.zeros(2)
-        u = min(max((t - state[5]) / duration, 0.0), 1.0)
-        phi, phi_dot, phi_ddot = u - u**3 + 0.5 * u**4, 1.0 - 3.0 * u**2 + 2.0 * u**3, \
-            -6.0 * u + 6.0 * u**2
-        return q0 + v0 * duration * phi, v0 * phi_dot, v0 * phi_ddot / duration
+        """``(q_d, q̇_d, q̈_d)`` of the hold (:func:`models.planning.hold.hold_reference`)
+        at ``t`` for a ``supervisor_state``."""
+        return hold_reference(state[6:8], state[8:10], state[10], t - state[5])
 
     def held_state_at(self, context, time: float) -> list | None:
         """``[q_d; q̇_d]`` of the hold at ``time`` [s] while the supervisor holds, else

@@ -385,8 +385,9 @@ class SupervisorConfig:
     (keep tracking the plan: the loop without a supervisor, exactly) or hold (hold the
     end-effector where it was when the failure was detected, in the actual assembly mode;
     :class:`blocks.crossing_supervisor.CrossingSupervisor`; needs ``validation``).
-    ``stop_deceleration`` [rad/s²]: the hold first brings the joints to rest from their
-    measured velocity with at most this deceleration (eq. 1 of the block), then holds.
+    ``stop_deceleration`` [rad/s²]: the hold stops the joints from their measured velocity
+    with at most this deceleration and brings them back to where they were at the
+    detection (eq. 1 of :mod:`models.planning.hold`), then holds them there.
     ``acceleration_margin``: a crossing is declared failed before its window ends as soon
     as the robot is found in the unplanned mode with joints that cannot reach the Type 2
     locus in time unless they accelerate beyond this factor times the plan's peak joint

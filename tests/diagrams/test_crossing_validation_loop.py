@@ -13,6 +13,7 @@ from diagrams.mechanisms import load_scenario_file
 from diagrams.simulation import simulate
 from models.config.campaign import expand_campaign
 from models.mechanisms.five_bar import FiveBar
+from models.planning.hold import PROFILE_PEAK_ACCELERATION
 
 CAMPAIGN = (Path(__file__).resolve().parents[2] / "models" / "scenarios" / "campaigns"
             / "crossing_validation.yaml")
@@ -72,7 +73,7 @@ def test_hold_keeps_the_end_effector_where_the_failure_was_found(runs):
     assert state[0] == 1.0 and state[4] == -1.0
     after = log["t"] >= state[1]
     drift = np.linalg.norm(log["end_effector_state"][after, :2] - state[2:4], axis=1)
-    assert drift.max() < 5e-3
+    assert drift.max() < 5e-3 and drift[-1] < 5e-4  # back at the detection point
     assert np.abs(log["actuation"][after]).max() < 5.0
     assert "supervisor held the end-effector" in runs["hold"].metrics["failure"]
 
@@ -94,17 +95,19 @@ def _drift(log):
 
 
 @pytest.mark.slow
-def test_low_gain_hold_stops_smoothly_near_the_detection_point(runs):
-    """ω = 12 rad/s, the robot at 0.21 m/s at the detection: the stopping reference
-    (deceleration ≤ 200 rad/s²) ends within 3 mm of the detection point (the step to
-    standstill ended 4.0 mm away, overshooting 4.4 mm), at rest, torque bounded."""
+def test_low_gain_hold_stops_smoothly_and_returns_to_the_detection_point(runs):
+    """ω = 12 rad/s, the robot at 0.21 m/s at the detection: the hold's reference
+    (deceleration ≤ 200 rad/s²) goes out less than 3 mm and ends within 0.5 mm of the
+    detection point (measured 2.3 and 0.21 mm; a reference that only braked parked the
+    robot 2.2 mm away, the step to standstill 4.0 mm away after a 4.4 mm overshoot), at
+    rest, torque bounded."""
     log = runs["hold_low_gain"].log
     metrics = runs["hold_low_gain"].metrics
     assert "crossing 2 not validated" in metrics["failure"]
     assert np.linalg.norm(log["end_effector_state"][
         np.searchsorted(log["t"], log["supervisor_state"][-1, 1]), 2:]) > 0.15
     drift, torque = _drift(log)
-    assert drift[-1] < 3e-3 and drift.max() < 3e-3
+    assert drift[-1] < 5e-4 and drift.max() < 3e-3
     assert np.linalg.norm(log["end_effector_state"][-1, 2:]) < 1e-3
     assert torque < 4.0
 
@@ -137,14 +140,14 @@ def test_stop_reference_starts_at_the_measured_velocity_and_decelerates_boundedl
     assert state[0] == 1.0 and state[1] == 0.4 and state[4] == 1.0
     np.testing.assert_allclose(state[2:4], ROBOT.forward_geometry(q, 1))
     duration = state[10]
-    assert duration == pytest.approx(1.5 * 1.5 / 200.0)
+    assert duration == pytest.approx(PROFILE_PEAK_ACCELERATION * 1.5 / 200.0)
     times = 0.4 + np.linspace(0.0, 1.2 * duration, 241)
     refs = [supervisor.stop_reference(state, t) for t in times]
     positions = np.array([r[0] for r in refs])
     np.testing.assert_allclose(refs[0][1], q_dot)
     np.testing.assert_allclose(refs[0][2], 0.0, atol=1e-12)
     assert np.abs([r[2] for r in refs]).max() <= 200.0 * (1 + 1e-9)
-    np.testing.assert_allclose(positions[-1], q + 0.5 * duration * q_dot)
+    np.testing.assert_allclose(positions[-1], q)  # back where the failure was found
     np.testing.assert_allclose(refs[-1][1], 0.0, atol=1e-12)
     # Velocity consistent with the positions (finite differences).
     np.testing.assert_allclose(np.gradient(positions, times, axis=0)[1:-1],
@@ -164,14 +167,20 @@ def test_stop_restarts_in_the_new_mode_when_the_robot_runs_through_the_locus():
     np.testing.assert_array_equal(supervisor.GetOutputPort("supervisor_state").Eval(context),
                                   first)
     supervisor.GetInputPort("validated_assembly_mode").FixValue(context, [-1.0])
-    supervisor.GetInputPort("measured_joint_state").FixValue(context, np.r_[q + 0.01, 0.0, 0.0])
+    supervisor.GetInputPort("measured_joint_state").FixValue(context,
+                                                             np.r_[q + 0.01, -0.2, 0.1])
     context.SetTime(0.1)
     _step(supervisor, context)
     second = supervisor.GetOutputPort("supervisor_state").Eval(context)
     assert second[4] == -1.0 and second[5] == 0.1 and second[1] == first[1]
     np.testing.assert_array_equal(second[2:4], first[2:4])     # the detection point stays
     np.testing.assert_allclose(second[6:8], q + 0.01)
-    np.testing.assert_allclose(supervisor.stop_reference(second, 0.2)[0], q + 0.01)
+    # The new stop starts from the restart's measured state and comes back to it.
+    start = supervisor.stop_reference(second, 0.1)
+    np.testing.assert_allclose(np.r_[start[0], start[1]], np.r_[q + 0.01, -0.2, 0.1])
+    assert second[10] == pytest.approx(PROFILE_PEAK_ACCELERATION * 0.2 / 200.0)
+    np.testing.assert_allclose(supervisor.stop_reference(second, 0.1 + second[10])[0], q + 0.01)
+    np.testing.assert_allclose(supervisor.stop_reference(second, 0.5)[0], q + 0.01)
 
 
 @pytest.mark.slow
