@@ -27,6 +27,7 @@ import numpy as np
 from diagrams.campaign import load_campaign
 from diagrams.mechanisms import load_scenario_file
 from diagrams.simulation import simulate
+from diagrams.validation_metrics import undecided_since
 from models.config.campaign import expand_campaign
 
 
@@ -53,6 +54,7 @@ def run_one(run_id: str, scenario_yaml: str, parameters: dict) -> dict:
                 "hold_final_speed_m_s": float(np.linalg.norm(
                     log["end_effector_state"][-1, 2:4])),
                 "hold_restarts": int(round(float(supervisor[-1, 5] > supervisor[-1, 1]))),
+                "hold_ends_undecided": undecided_since(log) is not None,
                 "hold_peak_torque_Nm": float(np.abs(log["actuation"][after]).max())}
     row.update(
         success=metrics["success"], failure=metrics["failure"],
@@ -96,8 +98,9 @@ def summarize(rows: list[dict]) -> dict:
     the detection latency after the window (median, max; negative for a failure declared
     before its window's end, counted in ``early_failures``), the holds' drift (the
     end-effector's distance from where it was at the detection: at the end of the run,
-    median and max, and how many exceed 5 mm; the largest excursion on the way) and the
-    peak torque per ε."""
+    median and max, and how many exceed 5 mm; the largest excursion on the way; the holds
+    that end with the mode undecided, the robot stopped near the locus) and the peak torque
+    per ε."""
     done = [row for row in rows if "error" not in row]
     records = [record for row in done for record in row["crossing_validation"]]
     decided = [r for r in records if r["validated_mode"] is not None]
@@ -139,6 +142,7 @@ def summarize(rows: list[dict]) -> dict:
         "hold_excursion_max_m": max((r["hold_excursion_m"] for r in holds),
                                     default=math.nan),
         "holds_restarted": sum(r.get("hold_restarts", 0) for r in holds),
+        "holds_ending_undecided": [r["run_id"] for r in holds if r.get("hold_ends_undecided")],
         "hold_peak_torque_max_Nm": max((r["hold_peak_torque_Nm"] for r in holds),
                                        default=math.nan),
         "peak_torque_by_epsilon": torque,

@@ -53,6 +53,18 @@ def crossing_validation_records(trajectory, log: dict) -> list[dict]:
     return records
 
 
+def undecided_since(log: dict) -> float | None:
+    """The time [s] from which the validator's mode stays undecided (0) to the end of the
+    run, None if it ends decided (or the loop has no validator). After a restart near the
+    locus the joints can tell the branches apart only once the robot moves away: a robot
+    stopped there is in a mode nobody knows."""
+    modes = log.get("validated_assembly_mode")
+    if modes is None or not len(modes) or modes[-1, 0] != 0.0:
+        return None
+    decided = np.nonzero(modes[:, 0] != 0.0)[0]
+    return float(log["t"][decided[-1] + 1 if decided.size else 0])
+
+
 def validation_failure(records: list[dict], log: dict) -> str | None:
     """The text of the first crossing found failed, with the supervisor's reaction (None
     when every decided crossing was validated)."""
@@ -69,6 +81,11 @@ def validation_failure(records: list[dict], log: dict) -> str | None:
             if state is not None and len(state) and state[-1, 0] > 0.5:
                 text += (f"; supervisor held the end-effector at ({state[-1, 2]:.4f}, "
                          f"{state[-1, 3]:.4f}) m from t = {state[-1, 1]:.4f} s")
+                since = undecided_since(log)
+                if since is not None:
+                    text += (f"; from t = {since:.4f} s to the end the joints cannot tell "
+                             "the assembly mode (the robot came back near the locus during "
+                             "the hold): its end-effector position is not known")
             else:
                 text += "; no reaction (supervisor.reaction = none): the plan was tracked"
             return text
