@@ -47,9 +47,9 @@ class CrossingSupervisor(LeafSystem):
     and is back at rest at ``q_h`` after ``T_s = Φ max_j |q̇_h,j| / a_s`` (``Φ = 3.94``),
     then holds ``q_h``, ``q̇_d = q̈_d = 0``. Joint space: the joints fix the end-effector in
     the actual mode, and the stop needs no inverse geometry near the locus. The
-    estimator's end-effector state is replaced by the validated
-    branch's, ``x = FG_m(q)``, ``ẋ`` from ``q̇`` (kernel component blended towards 0 by
-    ``σ(1/κ, ε)``), so the controller's assembly-mode-dependent model is the actual mode's.
+    estimator's end-effector state is replaced by the validated branch's, ``x = FG_m(q)``,
+    ``ẋ`` from ``q̇`` (kernel component blended towards 0 by ``σ(1/κ, ε)``), so the
+    controller's assembly-mode-dependent model is the actual mode's.
     If the validator's mode turns to ``−m`` during the hold (the robot's momentum carried
     it through the locus before it stopped), the stop restarts from the measured state
     then, in the new mode, and comes back to where the restart found it (``mode`` and

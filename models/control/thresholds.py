@@ -203,6 +203,8 @@ RECOMMENDATION_POINTS = 9
 #: (E)'s resolution: predicted errors within this fraction of the least one are equal
 #: (below the accuracy of the bounds that make them), and the narrowest window wins.
 RECOMMENDATION_TOLERANCE = 0.01
+#: Search range of the thresholds (the σ transition needs 0 < ε < 0.5).
+SEARCH_RANGE = (1e-3, 0.49)
 
 
 def least_predicted_error(candidates, errors) -> float:
@@ -213,8 +215,6 @@ def least_predicted_error(candidates, errors) -> float:
     errors = np.asarray(errors, float)
     best = float(errors.min())
     return float(candidates[int(np.argmax(errors <= best * (1.0 + RECOMMENDATION_TOLERANCE)))])
-#: Search range of the thresholds (the σ transition needs 0 < ε < 0.5).
-SEARCH_RANGE = (1e-3, 0.49)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -861,14 +861,13 @@ def loop_specification(setup, *, coast_kernel: bool = True) -> LoopSpecification
     c, sensors = setup.controller, setup.sensors
     tracking = c.kind == "robust_tracking"
     predicts = predicts_delay(c)
-    u = c.uncertainty
     law = setup.law
     return LoopSpecification(
         gains=law.gains, period=c.period,
         counts_per_revolution=sensors.encoder_counts_per_revolution,
         delay_samples=sensors.delay_samples, predicts_delay=predicts,
         torque_limit=float(setup.robot.torque_limit or DEFAULT_TORQUE_LIMIT),
-        uncertainty=ModelUncertainty(inertia=u.inertia, mass=u.mass, friction=u.friction),
+        uncertainty=c.uncertainty.to_uncertainty(),
         adaptation_gain=float(law.adaptation_gain) if tracking else 0.0,
         error_filter=law.filter_rate if tracking else None,
         learning_margin=law.learning_margin if tracking else None,
