@@ -458,6 +458,32 @@ class CrossingTrajectory:
         return np.abs(np.array([self.joint(t)[2] for t in times])).max(axis=0)
 
 
+def time_scaled(leg: Leg, scale: float) -> Leg:
+    """``leg`` run ``scale`` = s times slower: ``x_s(t) = x(t/s)``. The duration, the
+    crossing's time and half window × s, its velocity / s, its acceleration / s² (vector or
+    scalar along the admissible line). Every piece of a leg is a polynomial in time fixed by
+    its end states, so the scaled leg's plan is the original's at ``t/s``, velocities / s,
+    accelerations / s². The crossing criterion's line ``ẍ_0 + a d`` scales with it when
+    ``ẍ_0 = 0`` (no gravity, the paper's robot); with gravity the planner checks the scaled
+    acceleration as any other. Slower is what a robot whose torque limit or model error made
+    a crossing fail asks for: the inertial torques and the model's error on them scale as
+    1/s², friction does not."""
+    s = float(scale)
+    if not (math.isfinite(s) and s > 0.0):
+        raise TrajectoryError(f"time scale = {scale} must be a finite factor > 0")
+    crossing = leg.crossing
+    if crossing is not None:
+        acceleration = (float(crossing.acceleration) / s**2
+                        if np.ndim(crossing.acceleration) == 0
+                        else tuple(float(a) / s**2 for a in crossing.acceleration))
+        crossing = Crossing(point=tuple(crossing.point), time=float(crossing.time) * s,
+                            half_window=float(crossing.half_window) * s,
+                            velocity=tuple(float(v) / s for v in crossing.velocity),
+                            acceleration=acceleration)
+    return Leg(start=tuple(leg.start), end=tuple(leg.end), duration=float(leg.duration) * s,
+               crossing=crossing)
+
+
 def paper_trajectory(robot: FiveBar | None = None) -> CrossingTrajectory:
     """The paper's return trip A → B → A crossing S twice (Table 2 with the erratum)."""
     return CrossingTrajectory(robot or FiveBar.paper_prototype(), paper_legs())

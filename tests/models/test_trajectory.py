@@ -15,6 +15,7 @@ from models.planning.trajectory import (
     paper_legs,
     paper_trajectory,
     quintic_coefficients,
+    time_scaled,
 )
 
 S = (-0.048, 0.067)
@@ -268,3 +269,35 @@ def test_projection_on_the_locus(plan):
         distance = np.linalg.norm(np.subtract(start, x))
         nearest = np.linalg.norm(locus - start, axis=1).min()
         assert distance <= 1.01 * nearest + 1e-5
+
+
+@pytest.mark.parametrize("scale", [0.8, 2.0, 3.0])
+def test_a_time_scaled_plan_is_the_plan_at_t_over_s(plan, scale):
+    """Closed form: x_s(t) = x(t/s), ẋ_s = ẋ/s, ẍ_s = ẍ/s² at every time (each piece is a
+    polynomial fixed by its end states), the crossings at s times their times; the second
+    leg's acceleration given as a scalar along the admissible line scales as a vector
+    does."""
+    robot = FiveBar.paper_prototype()
+    legs = paper_legs()
+    second = legs[1].crossing
+    line = plan.crossings[1].admissible_direction
+    magnitude = float(np.dot(np.asarray(second.acceleration), line))
+    legs[1] = dataclasses.replace(legs[1], crossing=dataclasses.replace(
+        second, acceleration=magnitude))
+    plan = CrossingTrajectory(robot=robot, legs=legs)
+    scaled = CrossingTrajectory(robot=robot, legs=[time_scaled(leg, scale) for leg in legs])
+    assert scaled.duration == pytest.approx(scale * plan.duration)
+    np.testing.assert_allclose(scaled.crossing_times, np.multiply(plan.crossing_times, scale),
+                               atol=2e-4 * scale)
+    for t in np.linspace(0.0, plan.duration, 57):
+        x, x_dot, x_ddot = plan.cartesian(t)
+        xs, xs_dot, xs_ddot = scaled.cartesian(scale * t)
+        np.testing.assert_allclose(xs, x, atol=1e-12)
+        np.testing.assert_allclose(xs_dot, x_dot / scale, atol=1e-10)
+        np.testing.assert_allclose(xs_ddot, x_ddot / scale**2, atol=1e-8)
+
+
+@pytest.mark.parametrize("scale", [0.0, -1.0, math.inf, math.nan])
+def test_a_time_scale_that_is_not_a_positive_factor_is_refused(scale):
+    with pytest.raises(TrajectoryError, match="time scale = .* must be a finite factor > 0"):
+        time_scaled(paper_legs()[0], scale)
