@@ -5,7 +5,8 @@ The runs come from :func:`models.config.campaign.expand_campaign` (today's param
 names); each runs in a spawned worker from its scenario YAML text
 (:func:`diagrams.simulation.simulate`) and returns one row: its parameters, the run's
 ``success``/``failure``, the true crossings, the ``crossing_validation`` records of
-``metrics.json`` and the peak torque with where it happened. :func:`summarize` computes
+``metrics.json``, the peak torque with where it happened, the hold's drift and, under
+``reaction: replan``, what the retry did (``retry_*``). :func:`summarize` computes
 the statistics the issue asks for (validated mode = true mode in every decided record,
 successes flagged as failures, detection latency after the window).
 
@@ -67,6 +68,19 @@ def run_one(run_id: str, scenario_yaml: str, parameters: dict) -> dict:
                                        else math.nan),
         peak_demanded_torque_Nm=metrics["peak_demanded_torque_Nm"],
         simulated_time_s=metrics["simulated_time_s"], holding=bool(holding), **hold)
+    retry = metrics.get("retry")
+    if retry is not None:  # reaction: replan
+        windows = retry["windows_s"]
+        row.update(
+            retry_outcome=retry["outcome"], retry_validated=retry["validated"],
+            retry_windows=len(windows), retry_validated_mode=retry["validated_mode"],
+            retry_true_mode=retry["true_mode_at_verdict"],
+            retry_latency_s=(retry["verdict_time_s"] - windows[retry["validated"] - 1][1]
+                             if retry["outcome"] == "crossed" else None),
+            retry_peak_torque_Nm=retry["peak_torque_Nm"],
+            retry_final_distance_m=float(np.linalg.norm(
+                log["end_effector_state"][-1, :2] - np.asarray(
+                    result.closed_loop.setup.trajectory.legs[-1].end))))
     return row
 
 
@@ -99,8 +113,8 @@ def summarize(rows: list[dict]) -> dict:
     before its window's end, counted in ``early_failures``), the holds' drift (the
     end-effector's distance from where it was at the detection: at the end of the run,
     median and max, and how many exceed 5 mm; the largest excursion on the way; the holds
-    that end with the mode undecided, the robot stopped near the locus) and the peak torque
-    per ε."""
+    that end with the mode undecided, the robot stopped near the locus), the peak torque
+    per ε and, under ``reaction: replan``, the retries' statistics (:func:`_retry_summary`)."""
     done = [row for row in rows if "error" not in row]
     records = [record for row in done for record in row["crossing_validation"]]
     decided = [r for r in records if r["validated_mode"] is not None]
@@ -146,6 +160,37 @@ def summarize(rows: list[dict]) -> dict:
         "hold_peak_torque_max_Nm": max((r["hold_peak_torque_Nm"] for r in holds),
                                        default=math.nan),
         "peak_torque_by_epsilon": torque,
+        **_retry_summary(done),
+    }
+
+
+def _retry_summary(rows: list[dict]) -> dict:
+    """The ``replan`` reaction's statistics (empty without retries): attempts by outcome,
+    retry verdicts that disagree with the plant, the latency of the crossed ones after
+    their last window, their peak torque and their end-effector's final distance from the
+    plan's end point."""
+    retried = [row for row in rows if row.get("retry_outcome") is not None]
+    if not retried:
+        return {}
+    crossed = [row for row in retried if row["retry_outcome"] == "crossed"]
+    outcomes = {}
+    for row in retried:
+        outcomes[row["retry_outcome"]] = outcomes.get(row["retry_outcome"], 0) + 1
+
+    def spread(values):
+        return ({"median": float(np.median(values)), "max": float(np.max(values))}
+                if values else None)
+
+    return {
+        "retries": len(retried), "retry_outcomes": outcomes,
+        "retry_wrong_verdicts": [row["run_id"] for row in retried
+                                 if row["retry_validated_mode"] is not None
+                                 and row["retry_validated_mode"] != row["retry_true_mode"]],
+        "crossed_retry_latency_s": spread([row["retry_latency_s"] for row in crossed]),
+        "crossed_retry_peak_torque_Nm": spread([row["retry_peak_torque_Nm"]
+                                                for row in crossed]),
+        "crossed_retry_final_distance_m": spread([row["retry_final_distance_m"]
+                                                  for row in crossed]),
     }
 
 

@@ -16,7 +16,11 @@ from blocks.trajectory_source import FiveBarTrajectorySource
 from diagrams.closed_loop import ClosedLoop, ClosedLoopRun, add_loggers, common_metrics
 from diagrams.multibody_five_bar import build_multibody_five_bar
 from diagrams.tvlqr import make_tvlqr_controller
-from diagrams.validation_metrics import crossing_validation_records, validation_failure
+from diagrams.validation_metrics import (
+    crossing_validation_records,
+    retry_record,
+    validation_failure,
+)
 from diagrams.visualization import add_closed_loop_visualizer
 from models.config.scenario import Scenario
 from models.config.sections import ScenarioSetup
@@ -261,8 +265,10 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
     supervisor = builder.AddNamedSystem("crossing_supervisor", CrossingSupervisor(
         robot=setup.controller_model, reaction=reaction, period=setup.period,
         epsilon=setup.controller.epsilon,
-        stop_deceleration=setup.scenario.supervisor.stop_deceleration))
-    for name in ("crossing_validated", "validated_assembly_mode"):
+        stop_deceleration=setup.scenario.supervisor.stop_deceleration, plan=trajectory,
+        retry_time_scale=setup.scenario.supervisor.retry_time_scale,
+        max_retries=setup.scenario.supervisor.max_retries))
+    for name in ("crossing_validated", "validated_assembly_mode", "verdict_window"):
         builder.Connect(validator.GetOutputPort(name), supervisor.GetInputPort(name))
     return supervisor
 
@@ -273,8 +279,9 @@ def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, control
     estimator → controller → plant, with the references of ``source`` to the estimator
     (desired end-effector state) and the controller (desired joint state and acceleration).
     A ``supervisor`` (:class:`blocks.crossing_supervisor.CrossingSupervisor`) sits between
-    the references and the end-effector estimate on one side and the controller on the
-    other (it also reads the measured joints).
+    the references and the end-effector estimate on one side and the controller and the
+    estimator's desired end-effector state on the other (it also reads the measured
+    joints; it passes the plan's references on until it acts).
 
     Pure copies are wired around (same values, one Python call a tick less each): the
     readers of the encoder's ``measured_joint_state`` read the plant's ``joint_state``
@@ -287,16 +294,16 @@ def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, control
     measured = (plant.GetOutputPort("joint_state") if encoder.is_pass_through
                 else encoder.GetOutputPort("measured_joint_state"))
     connect(measured, estimator.GetInputPort("measured_joint_state"))
-    connect(source.GetOutputPort("desired_end_effector_state"),
-            estimator.GetInputPort("desired_end_effector_state"))
     connect(measured, controller.GetInputPort("estimated_state"))
     references = source if supervisor is None else supervisor
     end_effector = estimator if supervisor is None else supervisor
+    connect(references.GetOutputPort("desired_end_effector_state"),
+            estimator.GetInputPort("desired_end_effector_state"))
     if supervisor is not None:
         connect(measured, supervisor.GetInputPort("measured_joint_state"))
         connect(estimator.GetOutputPort("estimated_end_effector_state"),
                 supervisor.GetInputPort("estimated_end_effector_state"))
-        for name in ("desired_state", "desired_acceleration"):
+        for name in ("desired_state", "desired_acceleration", "desired_end_effector_state"):
             connect(source.GetOutputPort(name), supervisor.GetInputPort(name))
     connect(end_effector.GetOutputPort("estimated_end_effector_state"),
             controller.GetInputPort("estimated_end_effector_state"))
@@ -340,7 +347,12 @@ def five_bar_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> 
         return metrics
     records = crossing_validation_records(trajectory, log)
     metrics["crossing_validation"] = records
-    not_validated = validation_failure(records, log)
+    supervisor = (closed_loop.subsystem("crossing_supervisor")
+                  if closed_loop.diagram.HasSubsystemNamed("crossing_supervisor") else None)
+    retry = retry_record(supervisor, log)
+    if setup.scenario.supervisor.reaction == "replan":
+        metrics["retry"] = retry
+    not_validated = validation_failure(records, log, retry)
     if not_validated is not None:
         metrics["success"] = False
         metrics["failure"] = (not_validated if metrics["failure"] is None

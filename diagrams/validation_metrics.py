@@ -65,9 +65,58 @@ def undecided_since(log: dict) -> float | None:
     return float(log["t"][decided[-1] + 1 if decided.size else 0])
 
 
-def validation_failure(records: list[dict], log: dict) -> str | None:
+def retry_record(supervisor, log: dict) -> dict | None:
+    """What the ``replan`` reaction's second attempt did, from the log's last
+    ``supervisor_state`` (:class:`blocks.crossing_supervisor.CrossingSupervisor`; None
+    when no attempt was made): ``crossing`` (the failed planned crossing, 0-based),
+    ``outcome`` (``crossed``: every window of the retry validated; ``failed``: found
+    bounced back again, then held; ``refused``: the planner refused it, held;
+    ``unfinished``: the run ended before its last window's verdict), ``start_time_s``,
+    ``start`` [m], ``time_scale``, ``windows_s`` (absolute), ``validated`` (windows
+    validated), ``verdict_time_s`` (the last), ``validated_mode`` (the mode the joints
+    gave then), ``true_mode_at_verdict`` (the plant's ``sign det A`` there, for
+    comparison), ``planner_message`` (when refused) and ``peak_torque_Nm`` since its
+    start."""
+    states = log.get("supervisor_state")
+    if supervisor is None or states is None or not len(states) or states[-1, 11] < 0.5:
+        return None
+    state = states[-1]
+    record = {"crossing": int(state[13]), "attempts": int(state[11]),
+              "time_scale": supervisor.retry_time_scale, "start_time_s": None, "start": None,
+              "windows_s": [], "validated": 0, "verdict_time_s": None,
+              "validated_mode": None, "true_mode_at_verdict": None, "planner_message": None,
+              "peak_torque_Nm": None}
+    if np.isnan(state[12]):
+        message = supervisor.retry_plan(state)
+        return {**record, "outcome": "refused",
+                "planner_message": message if isinstance(message, str) else None}
+    t, start_time = log["t"], float(state[12])
+    # The state at the retry's start names its plan (x_r); later rows may hold a new
+    # detection point.
+    first = states[np.searchsorted(t, start_time, side="right")]
+    plan = supervisor.retry_plan(first)
+    windows = [[start_time + a, start_time + b] for a, b in (c.window for c in plan.crossings)]
+    validated = int(state[14])
+    if state[0] > 1.5:
+        outcome = "crossed" if validated == len(windows) else "unfinished"
+        mode = (int(plan.assembly_mode(windows[validated - 1][1] - start_time)) if validated
+                else None)
+    else:
+        outcome, mode = "failed", int(state[4])
+    verdict = None if np.isnan(state[15]) else float(state[15])
+    after = t >= start_time
+    true_mode = (None if verdict is None else
+                 int(log["assembly_mode"][min(np.searchsorted(t, verdict), len(t) - 1), 0]))
+    return {**record, "outcome": outcome, "start_time_s": start_time,
+            "start": [float(first[2]), float(first[3])], "windows_s": windows,
+            "validated": validated, "verdict_time_s": verdict, "validated_mode": mode,
+            "true_mode_at_verdict": true_mode,
+            "peak_torque_Nm": float(np.abs(log["actuation"][after]).max())}
+
+
+def validation_failure(records: list[dict], log: dict, retry: dict | None = None) -> str | None:
     """The text of the first crossing found failed, with the supervisor's reaction (None
-    when every decided crossing was validated)."""
+    when every decided crossing was validated); ``retry`` the :func:`retry_record`."""
     for record in records:
         if record["validated"] is False:
             when = (f"{-record['latency_s'] * 1e3:.0f} ms before its window's end (the "
@@ -78,7 +127,9 @@ def validation_failure(records: list[dict], log: dict) -> str | None:
                     f"{record['validated_mode']:+d}, planned {record['planned_mode']:+d} "
                     f"(confidence {record['confidence']:.4f})")
             state = log.get("supervisor_state")
-            if state is not None and len(state) and state[-1, 0] > 0.5:
+            if retry is not None:
+                text += "; " + _retry_text(retry, state[-1])
+            elif state is not None and len(state) and state[-1, 0] > 0.5:
                 text += (f"; supervisor held the end-effector at ({state[-1, 2]:.4f}, "
                          f"{state[-1, 3]:.4f}) m from t = {state[-1, 1]:.4f} s")
                 since = undecided_since(log)
@@ -90,3 +141,23 @@ def validation_failure(records: list[dict], log: dict) -> str | None:
                 text += "; no reaction (supervisor.reaction = none): the plan was tracked"
             return text
     return None
+
+
+def _retry_text(retry: dict, state) -> str:
+    """The ``replan`` reaction's part of ``failure``."""
+    head = f"supervisor stopped the robot and attempted crossing {retry['crossing'] + 1} again"
+    if retry["outcome"] == "refused":
+        return f"{head}: {retry['planner_message']}; the end-effector is held where it stopped"
+    head += (f" from ({retry['start'][0]:.4f}, {retry['start'][1]:.4f}) m at t = "
+             f"{retry['start_time_s']:.4f} s, {retry['time_scale']:g} times slower")
+    count = len(retry["windows_s"])
+    if retry["outcome"] == "crossed":
+        return (f"{head}: its {count} crossing(s) validated (the last at t = "
+                f"{retry['verdict_time_s']:.4f} s), peak torque {retry['peak_torque_Nm']:.3f} "
+                "N·m since")
+    if retry["outcome"] == "failed":
+        return (f"{head}: not validated at t = {retry['verdict_time_s']:.4f} s (mode "
+                f"{int(state[4]):+d} again); the end-effector is held at ({state[2]:.4f}, "
+                f"{state[3]:.4f}) m")
+    return (f"{head}: {retry['validated']} of its {count} crossing(s) validated when the run "
+            "ended (simulation.duration too short for the slower retry)")

@@ -392,12 +392,18 @@ class SupervisorConfig:
     as the robot is found in the unplanned mode with joints that cannot reach the Type 2
     locus in time unless they accelerate beyond this factor times the plan's peak joint
     acceleration (per joint; eq. 8 of :mod:`models.estimation.crossing_validation`); 0
-    waits for the window's end."""
+    waits for the window's end. ``reaction`` replan: hold as above, then, back at rest in a
+    decided mode, attempt the failed crossing again from there, with the plan's legs after
+    it, ``retry_time_scale`` (in [1, 10]) times slower, at most ``max_retries`` (0-5) times
+    (:class:`blocks.crossing_supervisor.CrossingSupervisor`; ``simulation.duration`` must
+    leave the slower retry the time it needs)."""
 
     validation: bool = False
     reaction: str = "none"
     stop_deceleration: float = 200.0
     acceleration_margin: float = 2.0
+    retry_time_scale: float = 2.0
+    max_retries: int = 1
 
 
 @dataclass
@@ -482,6 +488,8 @@ class Scenario:
                     1e4, "rad/s^2")
         check_range("supervisor.acceleration_margin", self.supervisor.acceleration_margin,
                     0.0, 100.0)
+        check_range("supervisor.retry_time_scale", self.supervisor.retry_time_scale, 1.0, 10.0)
+        check_integer("supervisor.max_retries", self.supervisor.max_retries, 0, 5)
         if self.supervisor.reaction != "none" and not self.supervisor.validation:
             raise ScenarioError(f"supervisor.reaction = {self.supervisor.reaction!r} needs "
                                 "supervisor.validation = true (it acts on the validator)")

@@ -146,8 +146,9 @@ from models.mechanisms.five_bar import FiveBar, Type1SingularityError, elbows_ke
 
 #: What the closed loop does when a planned crossing is not validated (scenario key
 #: ``supervisor.reaction``): ``none`` keep tracking the plan (the loop without a
-#: supervisor), ``hold`` hold the end-effector where it is, in the validated mode.
-SUPERVISOR_REACTIONS = ("none", "hold")
+#: supervisor), ``hold`` hold the end-effector where it is, in the validated mode,
+#: ``replan`` hold, then attempt the failed crossing again, slower.
+SUPERVISOR_REACTIONS = ("none", "hold", "replan")
 #: How the test treats the friction model's error (:class:`ValidationSettings`).
 FRICTION_TREATMENTS = ("nuisance", "noise")
 

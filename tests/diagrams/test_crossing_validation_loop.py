@@ -121,7 +121,8 @@ def _supervisor_context(supervisor, *, q, q_dot, validated, mode, t=0.0):
     for name, value in (("desired_state", np.zeros(4)), ("desired_acceleration", np.zeros(2)),
                         ("estimated_end_effector_state", np.zeros(4)),
                         ("measured_joint_state", np.r_[q, q_dot]),
-                        ("crossing_validated", [validated]), ("validated_assembly_mode", [mode])):
+                        ("crossing_validated", [validated]), ("validated_assembly_mode", [mode]),
+                        ("verdict_window", [1.0]), ("desired_end_effector_state", np.zeros(4))):
         supervisor.GetInputPort(name).FixValue(context, np.asarray(value, float))
     return context
 

@@ -74,3 +74,31 @@ def test_campaign_summary_counts_the_holds():
     assert summary["hold_drift_median_m"] == 1.5e-3 and summary["hold_drift_max_m"] == 15e-3
     assert summary["holds_drifting_over_5mm"] == 1 and summary["hold_excursion_max_m"] == 30e-3
     assert summary["holds_ending_undecided"] == ["0003"]
+    assert "retries" not in summary  # no replan reaction: no retry statistics
+
+
+def _retried(run_id, outcome, *, validated_mode, true_mode, latency=None, torque=1.0,
+             distance=1e-4):
+    row = _row(run_id, crossed=False, validated=False, drift=0.5e-3)
+    row.update(retry_outcome=outcome, retry_validated=int(outcome == "crossed"),
+               retry_windows=1, retry_validated_mode=validated_mode, retry_true_mode=true_mode,
+               retry_latency_s=latency, retry_peak_torque_Nm=torque,
+               retry_final_distance_m=distance)
+    return row
+
+
+def test_campaign_summary_counts_the_retries():
+    rows = [_row("0000", crossed=True, validated=True),
+            _retried("0001", "crossed", validated_mode=1, true_mode=1, latency=0.04),
+            _retried("0002", "crossed", validated_mode=1, true_mode=1, latency=0.02,
+                     torque=3.0, distance=3e-4),
+            _retried("0003", "failed", validated_mode=-1, true_mode=-1),
+            _retried("0004", "failed", validated_mode=-1, true_mode=1),
+            _retried("0005", "refused", validated_mode=None, true_mode=None)]
+    summary = summarize(rows)
+    assert summary["retries"] == 5
+    assert summary["retry_outcomes"] == {"crossed": 2, "failed": 2, "refused": 1}
+    assert summary["retry_wrong_verdicts"] == ["0004"]
+    assert summary["crossed_retry_latency_s"] == {"median": 0.03, "max": 0.04}
+    assert summary["crossed_retry_peak_torque_Nm"] == {"median": 2.0, "max": 3.0}
+    assert summary["crossed_retry_final_distance_m"]["max"] == 3e-4
