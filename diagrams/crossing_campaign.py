@@ -44,7 +44,8 @@ def run_one(run_id: str, scenario_yaml: str, parameters: dict) -> dict:
     tau = np.abs(log["actuation"]).max(axis=1)
     peak = int(np.argmax(tau)) if len(tau) else 0
     supervisor = log.get("supervisor_state")
-    holding = supervisor is not None and len(supervisor) and supervisor[-1, 0] > 0.5
+    # Held at the end (1); a supervisor following a retry (2) holds no point.
+    holding = supervisor is not None and len(supervisor) and 0.5 < supervisor[-1, 0] < 1.5
     hold = {}
     if holding:
         after = log["t"] >= supervisor[-1, 1]
@@ -116,17 +117,18 @@ def summarize(rows: list[dict]) -> dict:
     that end with the mode undecided, the robot stopped near the locus), the peak torque
     per ε and, under ``reaction: replan``, the retries' statistics (:func:`_retry_summary`)."""
     done = [row for row in rows if "error" not in row]
-    records = [record for row in done for record in row["crossing_validation"]]
+    records = [record for row in done for record in _live(row)]
     decided = [r for r in records if r["validated_mode"] is not None]
     latencies = np.array([r["latency_s"] for r in decided])
     failed_to_cross = [row for row in done if not crossed_as_planned(row)]
     flagged_successes = [row["run_id"] for row in done if crossed_as_planned(row)
-                         and any(r["validated"] is False for r in row["crossing_validation"])]
-    wrong = [(row["run_id"], r["crossing"]) for row in done for r in row["crossing_validation"]
+                         and any(r["validated"] is False for r in _live(row))]
+    wrong = [(row["run_id"], r["crossing"]) for row in done for r in _live(row)
              if r["validated_mode"] is not None and r["validated_mode"] != r["true_mode"]]
     undecided = [(row["run_id"], r["crossing"]) for row in done
-                 for r in row["crossing_validation"] if r["validated_mode"] is None]
-    holds = [row for row in done if row.get("holding")]
+                 for r in _live(row) if r["validated_mode"] is None]
+    holds = [row for row in done if row.get("holding")
+             and row.get("retry_outcome") in (None, "failed", "refused")]
     by_epsilon = {}
     for row in done:
         group = by_epsilon.setdefault(str(row.get("epsilon")), [])
@@ -145,7 +147,7 @@ def summarize(rows: list[dict]) -> dict:
         "wrong_decisions": wrong, "successes_flagged_as_failures": flagged_successes,
         "not_validated": sum(r["validated"] is False for r in decided),
         "early_failures": [(row["run_id"], r["crossing"]) for row in done
-                           for r in row["crossing_validation"] if r.get("early")],
+                           for r in _live(row) if r.get("early")],
         "latency_median_s": float(np.median(latencies)) if latencies.size else math.nan,
         "latency_max_s": float(latencies.max()) if latencies.size else math.nan,
         "holds": len(holds),
@@ -162,6 +164,19 @@ def summarize(rows: list[dict]) -> dict:
         "peak_torque_by_epsilon": torque,
         **_retry_summary(done),
     }
+
+
+def _live(row: dict) -> list[dict]:
+    """The row's records of the windows the robot was driven through: under ``replan`` the
+    planned windows after the failed one are the retry's business (``superseded_by_retry``
+    in ``metrics.json``; for a row without the flag, the failed window is its first record
+    not validated)."""
+    records = row["crossing_validation"]
+    if row.get("retry_outcome") is None:
+        return records
+    failed = next((r["crossing"] for r in records if r["validated"] is False), None)
+    return [r for r in records if not r.get(
+        "superseded_by_retry", failed is not None and r["crossing"] > failed)]
 
 
 def _retry_summary(rows: list[dict]) -> dict:

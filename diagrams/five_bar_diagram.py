@@ -352,6 +352,10 @@ def five_bar_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> 
     retry = retry_record(supervisor, log)
     if setup.scenario.supervisor.reaction == "replan":
         metrics["retry"] = retry
+        for record in records:  # the robot follows the retry's plan there, not this one
+            record["superseded_by_retry"] = bool(
+                retry is not None and retry["start_time_s"] is not None
+                and record["crossing"] > retry["crossing"])
     not_validated = validation_failure(records, log, retry)
     if not_validated is not None:
         metrics["success"] = False

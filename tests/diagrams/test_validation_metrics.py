@@ -95,7 +95,15 @@ def test_campaign_summary_counts_the_retries():
             _retried("0003", "failed", validated_mode=-1, true_mode=-1),
             _retried("0004", "failed", validated_mode=-1, true_mode=1),
             _retried("0005", "refused", validated_mode=None, true_mode=None)]
+    # Row 0001's first crossing failed; the record of its second planned window (then
+    # driven by the retry's plan, not this one) is not scored, whatever it says.
+    rows[1]["crossing_validation"][0]["crossing"] = 0
+    rows[1]["crossing_validation"].append({
+        "crossing": 1, "window_s": [1.05, 1.25], "validated": False, "validated_mode": -1,
+        "true_mode": 1, "latency_s": 0.3, "early": False})
     summary = summarize(rows)
+    assert summary["wrong_decisions"] == [] and summary["latency_max_s"] == 0.004
+    assert summary["records"] == 6 and summary["holds"] == 3  # held: 0003-0005
     assert summary["retries"] == 5
     assert summary["retry_outcomes"] == {"crossed": 2, "failed": 2, "refused": 1}
     assert summary["retry_wrong_verdicts"] == ["0004"]
