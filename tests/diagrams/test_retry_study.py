@@ -1,6 +1,7 @@
 """The retry study: a failed crossing re-planned from where the hold stopped the robot."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,19 +14,13 @@ from models.config.loading import ConfigError, parse_yaml_mapping
 
 SMOKE = CAMPAIGN_DIRECTORY / "smoke.yaml"
 
-# The bounce-back of tests/diagrams/test_crossing_validation_loop.py: ε = 0.02 under a
-# 10-20 % model error, the second crossing bounces back, the hold stops the robot.
-BOUNCE = """
-name: bounce
-controller: {epsilon: 0.02, epsilon_s: 0.02,
-             model_scale: {inertia: [1.1, 1.1], mass: 0.9, friction: 0.8}}
-sensors: {encoder_counts_per_revolution: 131072, delay_samples: 1}
-supervisor: {validation: true, reaction: hold}
-"""
+# ε = 0.02 under a 10-20 % model error: the second crossing bounces back, the hold stops
+# the robot.
+BOUNCE = Path(__file__).with_name("bounce_back.yaml")
 
 
 def _paper_scenario() -> dict:
-    return parse_yaml_mapping(load_scenario_file(text=BOUNCE).to_yaml())
+    return parse_yaml_mapping(load_scenario_file(BOUNCE).to_yaml())
 
 
 @pytest.mark.parametrize("failed_crossing, kept_legs", [(0, 2), (1, 1)])
@@ -54,7 +49,7 @@ def test_a_slower_retry_plans_the_time_scaled_legs():
     retry = retry_scenario(scenario, failed_crossing=0, start=scenario["trajectory"]["legs"][
         0]["start"], time_scale=2.0)
     slow = load_scenario_file(text=yaml.safe_dump(retry, sort_keys=False)).validate()
-    nominal = load_scenario_file(text=BOUNCE).validate()
+    nominal = load_scenario_file(BOUNCE).validate()
     assert slow.trajectory.duration == pytest.approx(2.0 * nominal.trajectory.duration)
     for t in np.linspace(0.0, nominal.trajectory.duration, 29):
         x, x_dot, x_ddot = nominal.trajectory.cartesian(t)
@@ -80,7 +75,7 @@ def test_the_bounce_back_retried_the_same_way_bounces_back_again():
     the same crossing, same controller, bounces back as the first did (the failure is the
     controller's under this model error, not the approach's), and the validator says so
     from the joints, in agreement with the plant."""
-    record = retry_one("bounce", load_scenario_file(text=BOUNCE).to_yaml())
+    record = retry_one("bounce", load_scenario_file(BOUNCE).to_yaml())
     assert record["failed_crossing"] == 1 and record["holding"] and not record["success"]
     assert record["start_true_mode"] == -1 and record["start_speed_m_s"] < 5e-3
     assert record["retry"] == "failed" and record["retry_validated"] == [False]
