@@ -73,6 +73,7 @@ SHIPPED_EXPECTED = {
                          "slotted_five_bar"),
     "calibration_robustness": (100, 1, ["robust"], "five_bar"),
     "crossing_validation": (30, 8, ["robust"], "five_bar"),  # 2 bases × 2 ε × 2 ω
+    "crossing_replan": (30, 8, ["robust"], "five_bar"),  # the same runs, reaction: replan
     "calibration_validation": (30, 8, ["robust"], "five_bar"),
     "second_crossing_robustness": (100, 1, ["robust", "robust_tracking"], "five_bar"),
     "second_crossing_epsilon_sweep": (20, 14, ["robust"], "five_bar"),
@@ -174,7 +175,8 @@ def test_expansion_is_deterministic_and_a_prefix_for_fewer_runs():
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_resolved_campaign_round_trips_through_yaml(path):
     campaign = load_campaign(path)
-    two_bases = ("crossing_validation", "calibration_validation")  # paper, torque-limited
+    two_bases = ("crossing_validation", "crossing_replan",  # paper, torque-limited
+                 "calibration_validation")
     assert len(campaign.scenarios) == (2 if path.stem in two_bases else 1)
     again = load_campaign(data=campaign.to_yaml())
     assert again == campaign
