@@ -16,9 +16,12 @@ from blocks.sampled_law import (
 from blocks.scalar_types import SCALAR_TYPES
 from models.control.computed_torque import ControlLaw
 from models.control.tracking import TrackingControlLaw
+from models.scalar import value_of
 
 _INPUTS = (("estimated_state", 4), ("desired_state", 4), ("desired_acceleration", 2),
            ("estimated_end_effector_state", 4))
+#: The extra input of a block given a ``retry_law``.
+_SELECTION_INPUT = (("law_selection", 1),)
 _DIAGNOSTICS = (("sigma", 1), ("sigma_s", 1), ("inverse_condition", 1))
 
 
@@ -36,6 +39,7 @@ def SingularityRobustComputedTorqueController_(T):
             - desired_state
             - desired_acceleration
             - estimated_end_effector_state
+            - law_selection (with a retry_law)
             output_ports:
             - actuation
             - demanded_actuation
@@ -69,6 +73,13 @@ def SingularityRobustComputedTorqueController_(T):
         (1 each, in [0, 1]; 1 for classical/PD); ``inverse_condition`` ``1/κ(A)`` (1; for
         every law, a diagnostic of the estimated configuration).
 
+        ``retry_law`` (optional, a law of the same class as ``law``, e.g. other thresholds
+        ε, ε_s): the block then has a fifth input, ``law_selection`` (1), and evaluates
+        ``law`` while it is below 0.5 and ``retry_law`` from then on (the crossing
+        supervisor's output of that name: 1 from the start of a retry). A
+        ``robust_tracking`` block keeps one correction ``δ`` across the switch (the model's
+        error does not change with the thresholds).
+
         ``period > 0``: sampled with zero-order hold (discrete state holding the outputs,
         updated every ``period`` and at initialization); no output is direct-feedthrough.
         ``period = 0``: continuous time, every output direct-feedthrough (for Linearize).
@@ -79,40 +90,58 @@ def SingularityRobustComputedTorqueController_(T):
         """
 
         def _construct(self, *, law: ControlLaw, period: float = 0.001,
-                       torque_limit: float | None = None, converter=None):
+                       torque_limit: float | None = None, retry_law: ControlLaw | None = None,
+                       converter=None):
             LeafSystem_[T].__init__(self, converter)
             self._tracking = isinstance(law, TrackingControlLaw)
+            if retry_law is not None and type(retry_law) is not type(law):
+                raise ValueError(f"SingularityRobustComputedTorqueController: retry_law must "
+                                 f"be a {type(law).__name__} as law is, got "
+                                 f"{type(retry_law).__name__}")
+            self.retry_law = retry_law
             declare_sampled_law(self, BasicVector_[T], law=law, law_type=ControlLaw,
-                                period=period, torque_limit=torque_limit, inputs=_INPUTS,
+                                period=period, torque_limit=torque_limit,
+                                inputs=_INPUTS + (_SELECTION_INPUT if retry_law else ()),
                                 diagnostics=_DIAGNOSTICS + (CORRECTION_OUTPUT if self._tracking
                                                             else ()),
                                 compute=self._compute)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, law=other.law, period=other.period,
-                            torque_limit=other.torque_limit, converter=converter)
+                            torque_limit=other.torque_limit, retry_law=other.retry_law,
+                            converter=converter)
+
+        def active_law(self, context) -> ControlLaw:
+            """The law evaluated in ``context``: ``law``, or ``retry_law`` once
+            ``law_selection`` is ≥ 0.5."""
+            if self.retry_law is not None and value_of(
+                    self.law_input_ports[-1].Eval(context)[0]) >= 0.5:
+                return self.retry_law
+            return self.law
 
         def _compute(self, context) -> np.ndarray:
             """``[τ (2), τ demanded (2), σ, σ_s, 1/κ]`` from the inputs."""
             state, desired, q_ddot_d, end_effector = (
-                port.Eval(context).tolist() for port in self.law_input_ports)
+                port.Eval(context).tolist() for port in self.law_input_ports[:4])
             if T is float:  # AutoDiffXd values are checked by the torque's own check
                 require_finite_inputs(self, context, estimated_state=state,
                                       desired_state=desired, desired_acceleration=q_ddot_d,
                                       estimated_end_effector_state=end_effector)
+            law = self.law if self.retry_law is None else self.active_law(context)
             if self._tracking:
-                return self._compute_tracking(context, state, desired, q_ddot_d, end_effector)
-            result = self.law.torque(x=end_effector[:2], x_dot=end_effector[2:], q=state[:2],
+                return self._compute_tracking(context, law, state, desired, q_ddot_d,
+                                              end_effector)
+            result = law.torque(x=end_effector[:2], x_dot=end_effector[2:], q=state[:2],
                                      q_dot=state[2:], q_d=desired[:2], q_dot_d=desired[2:],
                                      q_ddot_d=q_ddot_d)
             return law_outputs(self, context, result.torque,
                                (result.sigma, result.sigma_s, result.inverse_condition),
                                lambda: f"estimated state {state}, end-effector {end_effector}")
 
-        def _compute_tracking(self, context, state, desired, q_ddot_d, end_effector):
+        def _compute_tracking(self, context, law, state, desired, q_ddot_d, end_effector):
             """``[τ, τ demanded, σ, σ_s, 1/κ, δ_next]`` with the held correction ``δ``."""
             correction = held_correction(self, context, _DIAGNOSTICS)
-            result, following = self.law.step(
+            result, following = law.step(
                 x=end_effector[:2], x_dot=end_effector[2:], q=state[:2], q_dot=state[2:],
                 q_d=desired[:2], q_dot_d=desired[2:], q_ddot_d=q_ddot_d,
                 correction=correction, period=self.period)

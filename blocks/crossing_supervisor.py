@@ -40,6 +40,7 @@ class CrossingSupervisor(LeafSystem):
         - estimated_end_effector_state
         - supervisor_state
         - desired_end_effector_state
+        - law_selection
 
     ``reaction = "none"``: every output is its input. (The five-bar builder does not
     even insert the block then, so the loop is exactly the one without a supervisor.)
@@ -88,6 +89,10 @@ class CrossingSupervisor(LeafSystem):
     validated`` counts it); opposite, the robot is stopped and held again from there
     (``t_h``, ``x_h`` are then that detection's), or retried again while retries remain.
     The simulation must last long enough for the slower retry (``simulation.duration``).
+    ``law_selection`` (1) is 0, then 1 from the first retry attempt on (to the controller,
+    when it has a ``retry_law``: other thresholds for the retries, ``supervisor.
+    retry_epsilon``); from then on the supervisor's own σ blend of ``ẋ`` uses
+    ``retry_epsilon`` (default ``epsilon``), as the controller's retry law does.
 
     Ports: ``desired_state`` ``[q_d; q̇_d]`` [rad, rad/s] (4), ``desired_acceleration``
     [rad/s²] (2), ``estimated_end_effector_state`` ``[x; ẋ]`` [m, m/s] (4),
@@ -118,7 +123,7 @@ class CrossingSupervisor(LeafSystem):
     def __init__(self, *, robot: FiveBar, reaction: str = "none", period: float = 0.001,
                  epsilon: float = 0.1, stop_deceleration: float = DEFAULT_STOP_DECELERATION,
                  plan: CrossingTrajectory | None = None, retry_time_scale: float = 2.0,
-                 max_retries: int = 1):
+                 max_retries: int = 1, retry_epsilon: float | None = None):
         LeafSystem.__init__(self)
         if reaction not in SUPERVISOR_REACTIONS:
             raise ValueError(f"reaction = {reaction!r} is not one of {SUPERVISOR_REACTIONS}")
@@ -135,6 +140,7 @@ class CrossingSupervisor(LeafSystem):
         if not (isinstance(max_retries, int) and max_retries >= 0):
             raise ValueError(f"max_retries = {max_retries!r} must be an integer ≥ 0")
         self.robot, self.reaction, self.epsilon = robot, reaction, float(epsilon)
+        self.retry_epsilon = self.epsilon if retry_epsilon is None else float(retry_epsilon)
         self.stop_deceleration = float(stop_deceleration)
         self.plan, self.retry_time_scale = plan, float(retry_time_scale)
         self.max_retries = int(max_retries)
@@ -160,6 +166,15 @@ class CrossingSupervisor(LeafSystem):
                 self.input_port_ticket(self.GetInputPort("desired_end_effector_state")
                                        .get_index()),
                 self.xd_ticket(), self.time_ticket()})
+        self.DeclareVectorOutputPort(
+            "law_selection", 1, lambda context, output: output.SetAtIndex(
+                0, float(self._retried(context.get_discrete_state(self._state).value()))),
+            prerequisites_of_calc={self.xd_ticket()})
+
+    @staticmethod
+    def _retried(state) -> bool:
+        """Whether a retry has been attempted (``law_selection`` 1 from then on)."""
+        return state[11] > 0.5
 
     def _holding(self, context):
         state = context.get_discrete_state(self._state).value()
@@ -313,7 +328,7 @@ class CrossingSupervisor(LeafSystem):
                 # In the window, or after it until the validator decides: the branch
                 # nearest the retry's desired position.
                 x0, x1, x_dot0, x_dot1, _, _ = end_effector_estimate(
-                    self.robot, q, q_dot, x_d, x_dot_d, self.epsilon)
+                    self.robot, q, q_dot, x_d, x_dot_d, self.retry_epsilon)
                 output.SetFromVector(np.array([x0, x1, x_dot0, x_dot1]))
                 return
             mode = plan.assembly_mode(t - hold[12])
@@ -321,6 +336,7 @@ class CrossingSupervisor(LeafSystem):
         else:
             reference = (0.0, 0.0)
         x = self.robot.forward_geometry(q, mode)
-        x_dot, _ = end_effector_velocity_estimate(self.robot, x, q, q_dot, reference,
-                                                  self.epsilon)
+        x_dot, _ = end_effector_velocity_estimate(
+            self.robot, x, q, q_dot, reference,
+            self.retry_epsilon if self._retried(hold) else self.epsilon)
         output.SetFromVector(np.concatenate([x, x_dot]))

@@ -3,6 +3,8 @@ five-bar setup; its metrics and log columns."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
@@ -162,7 +164,8 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
     else:
         controller = builder.AddNamedSystem(
             "controller", SingularityRobustComputedTorqueController(
-                law=setup.law, period=period, torque_limit=setup.controller.torque_limit))
+                law=setup.law, period=period, torque_limit=setup.controller.torque_limit,
+                retry_law=retry_law(setup)))
     supervisor = (_add_crossing_validation(builder, setup, encoder=encoder,
                                            controller=controller)
                   if setup.scenario.supervisor.validation else None)
@@ -262,15 +265,30 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
     reaction = setup.scenario.supervisor.reaction
     if reaction == "none":
         return None
+    law = getattr(controller, "retry_law", None)  # the retries' thresholds (a TVLQR: none)
     supervisor = builder.AddNamedSystem("crossing_supervisor", CrossingSupervisor(
         robot=setup.controller_model, reaction=reaction, period=setup.period,
         epsilon=setup.controller.epsilon,
         stop_deceleration=setup.scenario.supervisor.stop_deceleration, plan=trajectory,
         retry_time_scale=setup.scenario.supervisor.retry_time_scale,
-        max_retries=setup.scenario.supervisor.max_retries))
+        max_retries=setup.scenario.supervisor.max_retries,
+        retry_epsilon=None if law is None else law.epsilon))
     for name in ("crossing_validated", "validated_assembly_mode", "verdict_window"):
         builder.Connect(validator.GetOutputPort(name), supervisor.GetInputPort(name))
+    if law is not None:
+        builder.Connect(supervisor.GetOutputPort("law_selection"),
+                        controller.GetInputPort("law_selection"))
     return supervisor
+
+
+def retry_law(setup: ScenarioSetup):
+    """The controller's law with the retries' thresholds (``supervisor.retry_epsilon``,
+    ``retry_epsilon_s``), or ``None`` when the retries keep the controller's."""
+    thresholds = setup.scenario.supervisor.retry_thresholds(setup.law.epsilon,
+                                                            setup.law.epsilon_s)
+    if thresholds is None:
+        return None
+    return dataclasses.replace(setup.law, epsilon=thresholds[0], epsilon_s=thresholds[1])
 
 
 def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, controller,
@@ -350,6 +368,9 @@ def five_bar_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> 
     supervisor = (closed_loop.subsystem("crossing_supervisor")
                   if closed_loop.diagram.HasSubsystemNamed("crossing_supervisor") else None)
     retry = retry_record(supervisor, log)
+    if retry is not None:
+        law = retry_law(setup) or setup.law
+        retry.update(epsilon=law.epsilon, epsilon_s=law.epsilon_s)
     if setup.scenario.supervisor.reaction == "replan":
         metrics["retry"] = retry
         for record in records:  # the robot follows the retry's plan there, not this one

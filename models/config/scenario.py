@@ -396,7 +396,12 @@ class SupervisorConfig:
     decided mode, attempt the failed crossing again from there, with the plan's legs after
     it, ``retry_time_scale`` (in [1, 10]) times slower, at most ``max_retries`` (0-5) times
     (:class:`blocks.crossing_supervisor.CrossingSupervisor`; ``simulation.duration`` must
-    leave the slower retry the time it needs)."""
+    leave the slower retry the time it needs). ``retry_epsilon``, ``retry_epsilon_s``: the
+    thresholds ε, ε_s of eqs. (39)/(52) the robust laws use from the start of the first
+    retry on (null: the controller's ``epsilon``, ``epsilon_s``), in (0, 0.5); only with
+    ``reaction: replan`` and a ``robust`` or ``robust_tracking`` controller. A crossing that
+    bounced back under a low ε (the law's full inverse model close to the locus, where the
+    model's error is amplified) is retried with the wider blend band."""
 
     validation: bool = False
     reaction: str = "none"
@@ -404,6 +409,34 @@ class SupervisorConfig:
     acceleration_margin: float = 2.0
     retry_time_scale: float = 2.0
     max_retries: int = 1
+    retry_epsilon: float | None = None
+    retry_epsilon_s: float | None = None
+
+    #: The controller kinds whose law has the thresholds ``retry_epsilon*`` replace.
+    RETRY_THRESHOLD_KINDS = ("robust", "robust_tracking")
+
+    def retry_thresholds(self, epsilon: float, epsilon_s: float) -> tuple[float, float] | None:
+        """``(ε, ε_s)`` of the retries given the controller's, or ``None`` when neither key
+        is set (the retries use the controller's law)."""
+        if self.retry_epsilon is None and self.retry_epsilon_s is None:
+            return None
+        return (epsilon if self.retry_epsilon is None else float(self.retry_epsilon),
+                epsilon_s if self.retry_epsilon_s is None else float(self.retry_epsilon_s))
+
+    def check_retry_thresholds(self, controller_kind: str):
+        for name in ("retry_epsilon", "retry_epsilon_s"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            check_blend_threshold(f"supervisor.{name}", value)
+            if self.reaction != "replan":
+                raise ScenarioError(f"supervisor.{name} = {value} applies to supervisor."
+                                    f"reaction = 'replan' only (got {self.reaction!r}); "
+                                    "remove the key")
+            if controller_kind not in self.RETRY_THRESHOLD_KINDS:
+                raise ScenarioError(f"supervisor.{name} = {value} needs a controller with "
+                                    f"thresholds {self.RETRY_THRESHOLD_KINDS}, got "
+                                    f"controller.kind = {controller_kind!r}")
 
 
 @dataclass
@@ -490,6 +523,7 @@ class Scenario:
                     0.0, 100.0)
         check_range("supervisor.retry_time_scale", self.supervisor.retry_time_scale, 1.0, 10.0)
         check_integer("supervisor.max_retries", self.supervisor.max_retries, 0, 5)
+        self.supervisor.check_retry_thresholds(c.kind)
         if self.supervisor.reaction != "none" and not self.supervisor.validation:
             raise ScenarioError(f"supervisor.reaction = {self.supervisor.reaction!r} needs "
                                 "supervisor.validation = true (it acts on the validator)")

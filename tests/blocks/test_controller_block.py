@@ -7,6 +7,7 @@ from pydrake.systems.analysis import Simulator
 from blocks.computed_torque_controller import SingularityRobustComputedTorqueController
 from blocks.sampled_law import ControllerDivergenceError
 from models.control.computed_torque import ControlLaw, JointGains
+from models.control.tracking import TrackingControlLaw
 from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import paper_trajectory
 
@@ -91,7 +92,39 @@ def test_non_finite_input_raises_instead_of_returning_nan():
 @pytest.mark.parametrize("kwargs, message", [
     (dict(period=-0.001), "period"),
     (dict(period=0.001, torque_limit=0.0), "torque_limit"),
+    (dict(period=0.001, retry_law=TrackingControlLaw(model=ROBOT)),
+     "retry_law must be a ControlLaw as law is, got TrackingControlLaw"),
 ])
 def test_bad_configuration_is_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         SingularityRobustComputedTorqueController(law=ControlLaw(model=ROBOT), **kwargs)
+
+
+@pytest.mark.parametrize("law_type", [ControlLaw, TrackingControlLaw])
+@pytest.mark.parametrize("t", [0.30, 0.33, 0.37])
+def test_law_selection_switches_to_the_retry_law(law_type, t):
+    """Near the locus (1/κ inside ε = 0.1's blend band, outside ε = 0.02's) the two
+    thresholds give different torques; the block gives the nominal law's for a selection
+    below 0.5 and the retry law's from 0.5 on, each equal to the law evaluated directly."""
+    nominal = law_type(model=ROBOT, epsilon=0.02, epsilon_s=0.02)
+    retry = law_type(model=ROBOT, epsilon=0.1, epsilon_s=0.1)
+    controller = SingularityRobustComputedTorqueController(law=nominal, period=0.0,
+                                                           retry_law=retry)
+    context = controller.CreateDefaultContext()
+    inputs = _inputs(t)
+    _fix(controller, context, inputs)
+    s, d = inputs["estimated_state"], inputs["desired_state"]
+    x = inputs["estimated_end_effector_state"]
+    arguments = dict(x=x[:2], x_dot=x[2:], q=s[:2], q_dot=s[2:], q_d=d[:2], q_dot_d=d[2:],
+                     q_ddot_d=inputs["desired_acceleration"])
+    torques = {}
+    for selection, law in ((0.0, nominal), (0.49, nominal), (0.5, retry), (1.0, retry)):
+        controller.GetInputPort("law_selection").FixValue(context, [selection])
+        assert controller.active_law(context) is law
+        expected = (law.step(**arguments, correction=None, period=0.0)[0]
+                    if law_type is TrackingControlLaw else law.torque(**arguments))
+        torques[selection] = controller.GetOutputPort("actuation").Eval(context).copy()
+        np.testing.assert_allclose(torques[selection], expected.torque, rtol=1e-12, atol=1e-15)
+        assert controller.GetOutputPort("sigma").Eval(context)[0] == expected.sigma
+    assert controller.GetOutputPort("sigma").Eval(context)[0] < 1.0  # ε = 0.1 blends here
+    assert not np.allclose(torques[0.0], torques[1.0], rtol=1e-6)

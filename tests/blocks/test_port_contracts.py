@@ -43,7 +43,10 @@ def _ports_in_docstring(system_class):
         if stripped in ("input_ports:", "output_ports:"):
             current = stripped[:-1]
         elif stripped.startswith("- ") and current:
-            ports[current].append(stripped[2:])
+            # "- name (with ...)": a port declared only with that constructor argument.
+            ports[current].append(stripped[2:].split(" (", 1)[0])
+            if " (" in stripped:
+                ports.setdefault("optional", set()).add(ports[current][-1])
         elif stripped.startswith("name:"):
             ports["name"] = stripped.split(":", 1)[1].strip()
         elif stripped and current and not stripped.startswith("-"):
@@ -74,6 +77,9 @@ BLOCKS = {
         law=ControlLaw(model=ROBOT), period=0.001),
     "controller_continuous": lambda: SingularityRobustComputedTorqueController(
         law=ControlLaw(model=ROBOT), period=0.0),
+    "controller_with_retry_law": lambda: SingularityRobustComputedTorqueController(
+        law=ControlLaw(model=ROBOT, epsilon=0.02, epsilon_s=0.02), period=0.001,
+        retry_law=ControlLaw(model=ROBOT)),
     "tvlqr_sampled": lambda: TvlqrController(schedule=SCHEDULE, model=ROBOT, period=0.001),
     "tvlqr_continuous": lambda: TvlqrController(schedule=SCHEDULE, model=ROBOT, period=0.0),
     "slotted_plant": lambda: SlottedFiveBarPlant(robot=SLOTTED),
@@ -131,6 +137,7 @@ FEEDTHROUGH = [
     ("controller_sampled", "estimated_state", "actuation", False),
     ("controller_continuous", "estimated_state", "actuation", True),
     ("controller_continuous", "desired_acceleration", "sigma", True),
+    ("controller_with_retry_law", "law_selection", "actuation", False),
     ("tvlqr_sampled", "estimated_end_effector_state", "actuation", False),
     ("tvlqr_continuous", "estimated_end_effector_state", "actuation", True),
     ("tvlqr_continuous", "estimated_state", "inverse_condition", True),
@@ -151,8 +158,11 @@ def test_docstring_ports_equal_declared_ports(name):
     system = {**BLOCKS, **FLOAT_ONLY_BLOCKS}[name]()
     documented = _ports_in_docstring(type(system))
     declared = _declared(system)
-    assert documented["input_ports"] == declared["input_ports"]
-    assert documented["output_ports"] == declared["output_ports"]
+    present = {*declared["input_ports"], *declared["output_ports"]}
+    optional = documented.get("optional", set())
+    for kind in ("input_ports", "output_ports"):
+        assert [port for port in documented[kind]
+                if port not in optional or port in present] == declared[kind]
     assert re.match(r"^\w+$", documented["name"])
 
 

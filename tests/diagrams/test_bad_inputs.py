@@ -179,6 +179,19 @@ VALUES = [
      r"supervisor\.max_retries = 1\.5 must be"),
     ("supervisor: {validation: true, reaction: replan, max_retries: 9}\n",
      r"supervisor\.max_retries = 9 must be an integer in \[0, 5\]"),
+    ("supervisor: {validation: true, reaction: replan, retry_epsilon: 0.5}\n",
+     r"supervisor\.retry_epsilon = 0\.5 is outside the open interval \(0, 0\.5\)"),
+    ("supervisor: {validation: true, reaction: replan, retry_epsilon_s: .nan}\n",
+     r"supervisor\.retry_epsilon_s = nan is outside the open interval \(0, 0\.5\)"),
+    ("supervisor: {validation: true, reaction: replan, retry_epsilon: wide}\n",
+     r"supervisor\.retry_epsilon = 'wide' must be"),
+    ("supervisor: {validation: true, reaction: hold, retry_epsilon: 0.1}\n",
+     r"supervisor\.retry_epsilon = 0\.1 applies to supervisor\.reaction = 'replan' only "
+     r"\(got 'hold'\)"),
+    ("controller: {kind: classical}\n"
+     "supervisor: {validation: true, reaction: replan, retry_epsilon_s: 0.1}\n",
+     r"supervisor\.retry_epsilon_s = 0\.1 needs a controller with thresholds "
+     r"\('robust', 'robust_tracking'\), got controller\.kind = 'classical'"),
     ("supervisor: {validation: 1}\n", r"supervisor\.validation = 1 must be true or false"),
     ("supervisor: {validation: true, acceleration_margin: -1.0}\n",
      r"supervisor\.acceleration_margin = -1\.0 must be in \[0\.0, 100\.0\]"),

@@ -290,6 +290,7 @@ def test_replan_stops_then_retries_the_failed_leg_slower_from_where_it_rests():
                                   mode=-1.0, t=1.2)
     state = _step_at(supervisor, context, 1.2)
     assert state[0] == 1.0 and state[13] == 1.0 and state[11] == 0.0
+    assert supervisor.GetOutputPort("law_selection").Eval(context)[0] == 0.0  # the plan's law
     np.testing.assert_array_equal(
         supervisor.GetOutputPort("desired_end_effector_state").Eval(context),
         [0.1, 0.2, 0.3, 0.4])  # the plan's while stopping, as for the hold
@@ -299,6 +300,7 @@ def test_replan_stops_then_retries_the_failed_leg_slower_from_where_it_rests():
     t_r = 1.2 + state[10] + 0.001
     retry = _step_at(supervisor, context, t_r)
     assert retry[0] == 2.0 and retry[11] == 1.0 and retry[12] == t_r and retry[14] == 0.0
+    assert supervisor.GetOutputPort("law_selection").Eval(context)[0] == 1.0  # the retry's
     np.testing.assert_allclose(retry[2:4], ROBOT.forward_geometry(q, -1))
     expected = CrossingTrajectory(robot=ROBOT, legs=[time_scaled(Leg(
         start=tuple(retry[2:4]), end=PLAN.legs[1].end, duration=PLAN.legs[1].duration,
@@ -327,8 +329,9 @@ def test_replan_stops_then_retries_the_failed_leg_slower_from_where_it_rests():
     again = _step_at(supervisor, context, end)
     assert again[0] == 1.0 and again[1] == end and again[4] == -1.0 and again[14] == 0.0
     np.testing.assert_allclose(again[2:4], ROBOT.forward_geometry(q + 0.01, -1))
-    # No retry left (max_retries = 1): held.
+    # No retry left (max_retries = 1): held, with the retry's law.
     np.testing.assert_array_equal(_step_at(supervisor, context, end + again[10] + 0.01), again)
+    assert supervisor.GetOutputPort("law_selection").Eval(context)[0] == 1.0
 
 
 def _at(context, t):
@@ -402,3 +405,27 @@ def test_a_retry_that_bounces_back_again_is_held_where_it_was_found():
     drift = np.linalg.norm(log["end_effector_state"][after, :2] - state[2:4], axis=1)
     assert drift[-1] < 1e-3 and int(log["assembly_mode"][-1, 0]) == -1
     assert "not validated at t =" in metrics["failure"].split("again from")[1]
+
+
+@pytest.mark.slow
+def test_a_bounce_back_is_crossed_when_the_retry_widens_the_blend_band():
+    """Campaign run 0010 (ε = ε_s = 0.02 under model error, ω = 30 rad/s, no torque limit):
+    the slower retry with the controller's ε bounces back again; with
+    supervisor.retry_epsilon = retry_epsilon_s = 0.1 (the controller switches to that law
+    at the retry's start, law_selection) the same retry crosses, is validated from the
+    joints (the plant agrees), needs a fraction of the torque, and ends at the plan's end."""
+    runs = {label: _campaign_run("0010", reaction="replan", **keys) for label, keys in (
+        ("controller's ε", {}), ("ε = 0.1", {"retry_epsilon": 0.1, "retry_epsilon_s": 0.1}))}
+    same, widened = (runs[label].metrics["retry"] for label in runs)
+    assert same["outcome"] == "failed" and same["true_mode_at_verdict"] == -1
+    assert (same["epsilon"], same["epsilon_s"]) == (0.02, 0.02)
+    assert widened["outcome"] == "crossed" and widened["true_mode_at_verdict"] == 1
+    assert (widened["epsilon"], widened["epsilon_s"]) == (0.1, 0.1)
+    assert widened["peak_torque_Nm"] < 0.5 * same["peak_torque_Nm"]
+    log = runs["ε = 0.1"].log
+    assert int(log["assembly_mode"][-1, 0]) == 1
+    np.testing.assert_allclose(log["end_effector_state"][-1, :2], (0.0, 0.15), atol=1e-3)
+    # Before the retry the loop is the one with the controller's ε, bit for bit.
+    before = log["t"] < widened["start_time_s"]
+    np.testing.assert_array_equal(log["actuation"][before],
+                                  runs["controller's ε"].log["actuation"][before])
