@@ -46,23 +46,22 @@ from diagrams.mechanisms import load_scenario_file
 from diagrams.outputs import jsonable
 from diagrams.simulation import simulate
 from models.config.campaign import expand_campaign
-from models.config.loading import ConfigError, apply_override, parse_yaml_mapping
-from models.planning.trajectory import Crossing, Leg, TrajectoryError, time_scaled
+from models.config.loading import (
+    ConfigError,
+    apply_override,
+    parse_yaml_mapping,
+    typed_from_data,
+)
+from models.config.scenario import LegConfig
+from models.planning.trajectory import TrajectoryError, check_time_scale, time_scaled
 
 
-def time_scaled_leg(leg: dict, scale: float) -> dict:
+def time_scaled_leg(leg: dict, scale: float, *, label: str = "leg") -> dict:
     """A leg of a scenario mapping run ``scale`` times slower
     (:func:`models.planning.trajectory.time_scaled`), as a mapping again."""
     crossing = leg.get("crossing")
     magnitude = bool(crossing) and crossing.get("acceleration_magnitude") is not None
-    scaled = time_scaled(Leg(
-        start=tuple(leg["start"]), end=tuple(leg["end"]), duration=leg["duration"],
-        crossing=None if not crossing else Crossing(
-            point=tuple(crossing["point"]), time=crossing["time"],
-            half_window=crossing.get("half_window", 0.1),
-            velocity=tuple(crossing["velocity"]),
-            acceleration=(crossing["acceleration_magnitude"] if magnitude
-                          else tuple(crossing["acceleration"])))), scale)
+    scaled = time_scaled(typed_from_data(LegConfig, leg, path=label).to_leg(label), scale)
     mapping = dict(leg, duration=scaled.duration)
     if scaled.crossing is not None:
         c = scaled.crossing
@@ -91,8 +90,10 @@ def retry_scenario(scenario: dict, *, failed_crossing: int, start, overrides=(),
     first = crossing_legs[failed_crossing]
     planned = sum(float(leg["duration"]) for leg in legs)
     margin = max(0.0, float(retry.get("simulation", {}).get("duration", planned)) - planned)
-    retry["trajectory"]["legs"] = [time_scaled_leg(leg, time_scale) for leg in (
-        [dict(legs[first], start=[float(v) for v in start])] + legs[first + 1:])]
+    retry["trajectory"]["legs"] = [
+        time_scaled_leg(leg, time_scale, label=f"trajectory.legs[{first + offset}]")
+        for offset, leg in enumerate(
+            [dict(legs[first], start=[float(v) for v in start])] + legs[first + 1:])]
     retry.setdefault("supervisor", {})["reaction"] = "none"
     retry["supervisor"]["validation"] = True
     retry.setdefault("simulation", {})["duration"] = margin + sum(
@@ -148,7 +149,7 @@ def run_study(campaign_path, *, rows_path=None, runs: int | None = None, workers
     ``rows_path``'s rows when given), in run order; ``overrides`` as in
     :func:`retry_scenario`, checked on the first run before any simulation."""
     try:  # the arguments first, before the campaign's runs
-        time_scaled(Leg(start=(0.0, 0.1), end=(0.0, 0.1), duration=1.0), time_scale)
+        check_time_scale(time_scale)
     except TrajectoryError as error:
         raise ConfigError(f"--time-scale: {error}") from None
     expanded = expand_campaign(load_campaign(campaign_path), runs=runs)

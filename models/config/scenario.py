@@ -178,6 +178,16 @@ class LegConfig:
     duration: float = 0.7
     crossing: CrossingConfig | None = None
 
+    def to_leg(self, label: str) -> Leg:
+        """The checked :class:`Leg` (``label`` names the leg in messages)."""
+        check_vector(f"{label}.start", self.start, 2, "m")
+        check_vector(f"{label}.end", self.end, 2, "m")
+        check_range(f"{label}.duration", self.duration, 1e-3, MAX_LEG_DURATION, "s")
+        crossing = (None if self.crossing is None
+                    else self.crossing.to_crossing(f"{label}.crossing"))
+        return Leg(start=tuple(self.start), end=tuple(self.end), duration=self.duration,
+                   crossing=crossing)
+
 
 def _paper_leg_configs() -> list[LegConfig]:
     configs = []
@@ -213,16 +223,7 @@ class TrajectoryConfig:
         if not self.legs:
             raise ScenarioError("trajectory.legs is empty: give at least one leg")
         check_integer("number of trajectory.legs", len(self.legs), 1, MAX_LEGS)
-        legs = []
-        for index, leg in enumerate(self.legs):
-            label = f"trajectory.legs[{index}]"
-            check_vector(f"{label}.start", leg.start, 2, "m")
-            check_vector(f"{label}.end", leg.end, 2, "m")
-            check_range(f"{label}.duration", leg.duration, 1e-3, MAX_LEG_DURATION, "s")
-            crossing = (None if leg.crossing is None
-                        else leg.crossing.to_crossing(f"{label}.crossing"))
-            legs.append(Leg(start=tuple(leg.start), end=tuple(leg.end), duration=leg.duration,
-                            crossing=crossing))
+        legs = [leg.to_leg(f"trajectory.legs[{index}]") for index, leg in enumerate(self.legs)]
         try:
             return CrossingTrajectory(robot, legs,
                                       criterion_tolerance_deg=self.criterion_tolerance_deg,

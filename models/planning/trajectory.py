@@ -458,6 +458,14 @@ class CrossingTrajectory:
         return np.abs(np.array([self.joint(t)[2] for t in times])).max(axis=0)
 
 
+def check_time_scale(scale) -> float:
+    """``scale`` as a float, refused (:class:`TrajectoryError`) unless finite and > 0."""
+    s = float(scale)
+    if not (math.isfinite(s) and s > 0.0):
+        raise TrajectoryError(f"time scale = {scale} must be a finite factor > 0")
+    return s
+
+
 def time_scaled(leg: Leg, scale: float) -> Leg:
     """``leg`` run ``scale`` = s times slower: ``x_s(t) = x(t/s)``. The duration, the
     crossing's time and half window × s, its velocity / s, its acceleration / s² (vector or
@@ -468,9 +476,7 @@ def time_scaled(leg: Leg, scale: float) -> Leg:
     acceleration as any other. Slower is what a robot whose torque limit or model error made
     a crossing fail asks for: the inertial torques and the model's error on them scale as
     1/s², friction does not."""
-    s = float(scale)
-    if not (math.isfinite(s) and s > 0.0):
-        raise TrajectoryError(f"time scale = {scale} must be a finite factor > 0")
+    s = check_time_scale(scale)
     crossing = leg.crossing
     if crossing is not None:
         acceleration = (float(crossing.acceleration) / s**2
