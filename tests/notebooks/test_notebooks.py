@@ -20,7 +20,8 @@ MIN_IMAGES = {
     "02_linearization": 1,     # the pole map
     "03_robustness": 7,        # the campaigns: robustness, ε sweep map, LPJTS, calibration
     "04_lpjts": 5,             # exact ID on the plans, arch path, time series, demand, θ error
-    "05_crossing_validation": 4,  # Λ traces, the hold, the replan (path, modes, torque), campaign
+    "05_crossing_validation": 5,  # Λ traces, the hold, the replan (path, modes, torque), the
+                                  # retry thresholds, campaign
     "05b_tracking_through_the_crossing": 4,  # nominal laws, perturbed errors, ε sweeps, LPJTS sweep
     "06_controller_comparison": 2,  # errors and torque per controller, the robust σ window
 }
