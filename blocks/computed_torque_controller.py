@@ -76,7 +76,7 @@ def SingularityRobustComputedTorqueController_(T):
         ``retry_law`` (optional, a law of the same class as ``law``, e.g. other thresholds
         ε, ε_s): the block then has a fifth input, ``law_selection`` (1), and evaluates
         ``law`` while it is below 0.5 and ``retry_law`` from then on (the crossing
-        supervisor's output of that name: 1 from the start of a retry). A
+        supervisor's output of that name: 1 from the first retry attempt on). A
         ``robust_tracking`` block keeps one correction ``δ`` across the switch (the model's
         error does not change with the thresholds).
 
@@ -101,7 +101,7 @@ def SingularityRobustComputedTorqueController_(T):
             self.retry_law = retry_law
             declare_sampled_law(self, BasicVector_[T], law=law, law_type=ControlLaw,
                                 period=period, torque_limit=torque_limit,
-                                inputs=_INPUTS + (_SELECTION_INPUT if retry_law else ()),
+                                inputs=_INPUTS + (() if retry_law is None else _SELECTION_INPUT),
                                 diagnostics=_DIAGNOSTICS + (CORRECTION_OUTPUT if self._tracking
                                                             else ()),
                                 compute=self._compute)
@@ -132,8 +132,8 @@ def SingularityRobustComputedTorqueController_(T):
                 return self._compute_tracking(context, law, state, desired, q_ddot_d,
                                               end_effector)
             result = law.torque(x=end_effector[:2], x_dot=end_effector[2:], q=state[:2],
-                                     q_dot=state[2:], q_d=desired[:2], q_dot_d=desired[2:],
-                                     q_ddot_d=q_ddot_d)
+                                q_dot=state[2:], q_d=desired[:2], q_dot_d=desired[2:],
+                                q_ddot_d=q_ddot_d)
             return law_outputs(self, context, result.torque,
                                (result.sigma, result.sigma_s, result.inverse_condition),
                                lambda: f"estimated state {state}, end-effector {end_effector}")
