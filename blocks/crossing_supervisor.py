@@ -90,9 +90,9 @@ class CrossingSupervisor(LeafSystem):
     (``t_h``, ``x_h`` are then that detection's), or retried again while retries remain.
     The simulation must last long enough for the slower retry (``simulation.duration``).
     ``law_selection`` (1) is 0, then 1 from the first retry attempt on (to the controller,
-    when it has a ``retry_law``: other thresholds for the retries, ``supervisor.
-    retry_epsilon``); from then on the supervisor's own σ blend of ``ẋ`` uses
-    ``retry_epsilon`` (default ``epsilon``), as the controller's retry law does.
+    when it has a ``retry_law``: another law for the retries, ``supervisor.retry_epsilon``,
+    ``retry_epsilon_s``, ``retry_natural_frequency``); from then on the supervisor's own σ
+    blend of ``ẋ`` uses ``retry_epsilon`` (default ``epsilon``), as the retry law does.
 
     Ports: ``desired_state`` ``[q_d; q̇_d]`` [rad, rad/s] (4), ``desired_acceleration``
     [rad/s²] (2), ``estimated_end_effector_state`` ``[x; ẋ]`` [m, m/s] (4),

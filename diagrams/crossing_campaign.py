@@ -80,6 +80,7 @@ def run_one(run_id: str, scenario_yaml: str, parameters: dict) -> dict:
                              if retry["outcome"] == "crossed" else None),
             retry_peak_torque_Nm=retry["peak_torque_Nm"],
             retry_epsilon=retry.get("epsilon"), retry_epsilon_s=retry.get("epsilon_s"),
+            retry_natural_frequency=retry.get("natural_frequency"),
             retry_final_distance_m=float(np.linalg.norm(
                 log["end_effector_state"][-1, :2] - np.asarray(
                     result.closed_loop.setup.trajectory.legs[-1].end))))

@@ -3,8 +3,6 @@ five-bar setup; its metrics and log columns."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 
@@ -165,7 +163,7 @@ def build_five_bar_diagram(setup: ScenarioSetup | Scenario, *, plant=None,
         controller = builder.AddNamedSystem(
             "controller", SingularityRobustComputedTorqueController(
                 law=setup.law, period=period, torque_limit=setup.controller.torque_limit,
-                retry_law=retry_law(setup)))
+                retry_law=setup.retry_law))
     supervisor = (_add_crossing_validation(builder, setup, encoder=encoder,
                                            controller=controller)
                   if setup.scenario.supervisor.validation else None)
@@ -281,16 +279,6 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
     return supervisor
 
 
-def retry_law(setup: ScenarioSetup):
-    """The controller's law with the retries' thresholds (``supervisor.retry_epsilon``,
-    ``retry_epsilon_s``), or ``None`` when the retries keep the controller's."""
-    thresholds = setup.scenario.supervisor.retry_thresholds(setup.law.epsilon,
-                                                            setup.law.epsilon_s)
-    if thresholds is None:
-        return None
-    return dataclasses.replace(setup.law, epsilon=thresholds[0], epsilon_s=thresholds[1])
-
-
 def connect_five_bar_loop(builder, *, source, plant, encoder, estimator, controller,
                           supervisor=None):
     """The wiring every five-bar-based loop shares, by port name: plant → encoder →
@@ -369,8 +357,10 @@ def five_bar_metrics(closed_loop: ClosedLoop, log: dict, run: ClosedLoopRun) -> 
                   if closed_loop.diagram.HasSubsystemNamed("crossing_supervisor") else None)
     retry = retry_record(supervisor, log)
     if retry is not None:
-        law = retry_law(setup) or setup.law
-        retry.update(epsilon=law.epsilon, epsilon_s=law.epsilon_s)
+        section = (setup.scenario.supervisor.retry_controller(setup.controller)
+                   or setup.controller)
+        retry.update(epsilon=section.epsilon, epsilon_s=section.epsilon_s,
+                     natural_frequency=section.natural_frequency)
     if setup.scenario.supervisor.reaction == "replan":
         metrics["retry"] = retry
         for record in records:  # the robot follows the retry's plan there, not this one

@@ -13,6 +13,7 @@ the limit), plans the trajectory and returns the frozen
 """
 
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -397,12 +398,14 @@ class SupervisorConfig:
     decided mode, attempt the failed crossing again from there, with the plan's legs after
     it, ``retry_time_scale`` (in [1, 10]) times slower, at most ``max_retries`` (0-5) times
     (:class:`blocks.crossing_supervisor.CrossingSupervisor`; ``simulation.duration`` must
-    leave the slower retry the time it needs). ``retry_epsilon``, ``retry_epsilon_s``: the
-    thresholds ε, ε_s of eqs. (39)/(52) the robust laws use from the start of the first
-    retry on (null: the controller's ``epsilon``, ``epsilon_s``), in (0, 0.5); only with
-    ``reaction: replan`` and a ``robust`` or ``robust_tracking`` controller. A crossing that
-    bounced back under a low ε (the law's full inverse model close to the locus, where the
-    model's error is amplified) is retried with the wider blend band."""
+    leave the slower retry the time it needs). The retries' law, from the first retry
+    attempt on (each key null: the controller's value; only with ``reaction: replan`` and a
+    ``robust`` or ``robust_tracking`` controller): ``retry_epsilon``, ``retry_epsilon_s``
+    the thresholds ε, ε_s of eqs. (39)/(52), in (0, 0.5) (a crossing that bounced back
+    under a low ε, the law's full inverse model close to the locus where the model's error
+    is amplified, is retried with the wider blend band); ``retry_natural_frequency`` ω
+    [rad/s] of the gains (``Kp = ω²``, ``Kd = 2ζω``, the controller's ζ): a soft loop that
+    lags behind the plan and fails at the locus is retried stiffer."""
 
     validation: bool = False
     reaction: str = "none"
@@ -412,32 +415,40 @@ class SupervisorConfig:
     max_retries: int = 1
     retry_epsilon: float | None = None
     retry_epsilon_s: float | None = None
+    retry_natural_frequency: float | None = None
 
-    #: The controller kinds whose law has the thresholds ``retry_epsilon*`` replace.
-    RETRY_THRESHOLD_KINDS = ("robust", "robust_tracking")
+    #: The controller kinds whose law the ``retry_*`` law keys change.
+    RETRY_LAW_KINDS = ("robust", "robust_tracking")
+    #: The ``retry_*`` law keys and the controller keys they stand for in the retries.
+    RETRY_LAW_KEYS = {"retry_epsilon": "epsilon", "retry_epsilon_s": "epsilon_s",
+                      "retry_natural_frequency": "natural_frequency"}
 
-    def retry_thresholds(self, epsilon: float, epsilon_s: float) -> tuple[float, float] | None:
-        """``(ε, ε_s)`` of the retries given the controller's, or ``None`` when neither key
-        is set (the retries use the controller's law)."""
-        if self.retry_epsilon is None and self.retry_epsilon_s is None:
-            return None
-        return (epsilon if self.retry_epsilon is None else float(self.retry_epsilon),
-                epsilon_s if self.retry_epsilon_s is None else float(self.retry_epsilon_s))
+    def retry_controller(self, controller):
+        """The controller section the retries run (``controller`` with the ``retry_*`` law
+        keys that are set), or ``None`` when none is (the retries keep the controller's
+        law)."""
+        changes = {key: float(getattr(self, name))
+                   for name, key in self.RETRY_LAW_KEYS.items() if getattr(self, name) is not None}
+        return dataclasses.replace(controller, **changes) if changes else None
 
-    def check_retry_thresholds(self, controller_kind: str):
-        for name in ("retry_epsilon", "retry_epsilon_s"):
+    def check_retry_law(self, controller_kind: str):
+        for name in self.RETRY_LAW_KEYS:
             value = getattr(self, name)
             if value is None:
                 continue
-            check_blend_threshold(f"supervisor.{name}", value)
+            if name == "retry_natural_frequency":
+                check_range(f"supervisor.{name}", value, 1e-3,
+                            ControllerConfig.MAX_NATURAL_FREQUENCY, "rad/s")
+            else:
+                check_blend_threshold(f"supervisor.{name}", value)
             if self.reaction != "replan":
                 raise ScenarioError(f"supervisor.{name} = {value} applies to supervisor."
                                     f"reaction = 'replan' only (got {self.reaction!r}); "
                                     "remove the key")
-            if controller_kind not in self.RETRY_THRESHOLD_KINDS:
-                raise ScenarioError(f"supervisor.{name} = {value} needs a controller with "
-                                    f"thresholds {self.RETRY_THRESHOLD_KINDS}, got "
-                                    f"controller.kind = {controller_kind!r}")
+            if controller_kind not in self.RETRY_LAW_KINDS:
+                raise ScenarioError(f"supervisor.{name} = {value} needs a controller of the "
+                                    f"kinds {self.RETRY_LAW_KINDS}, got controller.kind = "
+                                    f"{controller_kind!r}")
 
 
 @dataclass
@@ -524,7 +535,7 @@ class Scenario:
                     0.0, 100.0)
         check_range("supervisor.retry_time_scale", self.supervisor.retry_time_scale, 1.0, 10.0)
         check_integer("supervisor.max_retries", self.supervisor.max_retries, 0, 5)
-        self.supervisor.check_retry_thresholds(c.kind)
+        self.supervisor.check_retry_law(c.kind)
         if self.supervisor.reaction != "none" and not self.supervisor.validation:
             raise ScenarioError(f"supervisor.reaction = {self.supervisor.reaction!r} needs "
                                 "supervisor.validation = true (it acts on the validator)")
@@ -576,6 +587,16 @@ class Scenario:
         model = believed.with_model_scale(inertia=scale.inertia, mass=scale.mass,
                                           friction=scale.friction, link_mass=scale.link_mass,
                                           center_of_mass=scale.center_of_mass)
+        law = self._law(c, model, "controller")
+        retry = self.supervisor.retry_controller(c)
+        return ScenarioSetup.of(
+            self, robot=robot, controller_model=model, law=law, trajectory=trajectory,
+            retry_law=None if retry is None else self._law(retry, model,
+                                                           "supervisor (the retries' law)"))
+
+    def _law(self, c: ControllerConfig, model: FiveBar, label: str) -> ControlLaw:
+        """The law of controller section ``c`` on ``model`` (``label`` names the section
+        in messages)."""
         try:
             common = dict(model=model,
                           gains=JointGains.from_natural_frequency(c.natural_frequency,
@@ -587,16 +608,13 @@ class Scenario:
                                       delay_samples=self.sensors.delay_samples,
                                       quantized=self.sensors.quantized())
                         if c.tracking.predict_delay else (0.0, 0.0))
-                law = TrackingControlLaw(**common, adaptation_gain=c.tracking.adaptation_gain,
-                                         error_filter=c.tracking.error_filter,
-                                         uncertainty=c.uncertainty.to_uncertainty(),
-                                         position_lag=lags[0], velocity_lag=lags[1])
-            else:
-                law = ControlLaw(**common, kind="robust" if c.kind == "tvlqr" else c.kind)
+                return TrackingControlLaw(**common, adaptation_gain=c.tracking.adaptation_gain,
+                                          error_filter=c.tracking.error_filter,
+                                          uncertainty=c.uncertainty.to_uncertainty(),
+                                          position_lag=lags[0], velocity_lag=lags[1])
+            return ControlLaw(**common, kind="robust" if c.kind == "tvlqr" else c.kind)
         except ValueError as error:
-            raise ScenarioError(f"controller: {error}") from None
-        return ScenarioSetup.of(self, robot=robot, controller_model=model, law=law,
-                                trajectory=trajectory)
+            raise ScenarioError(f"{label}: {error}") from None
 
     # ------------------------------------------------------------- YAML
     def to_yaml(self) -> str:

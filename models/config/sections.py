@@ -335,7 +335,8 @@ class ScenarioSetup:
     caller's object afterwards cannot change a setup already built); ``robot`` the
     simulated mechanism; ``controller_model`` the mechanism as the controller knows it
     (``controller.model_scale`` applied); ``law`` the control law on that model;
-    ``trajectory`` the plan. Sections are read through the properties.
+    ``trajectory`` the plan; ``retry_law`` the law a crossing supervisor's retries switch
+    to (``None``: they keep ``law``). Sections are read through the properties.
     """
 
     scenario: Any
@@ -343,6 +344,7 @@ class ScenarioSetup:
     controller_model: Any
     law: Any
     trajectory: Any
+    retry_law: Any = None
 
     @property
     def mechanism(self) -> str:

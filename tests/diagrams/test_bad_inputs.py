@@ -190,8 +190,15 @@ VALUES = [
      r"\(got 'hold'\)"),
     ("controller: {kind: classical}\n"
      "supervisor: {validation: true, reaction: replan, retry_epsilon_s: 0.1}\n",
-     r"supervisor\.retry_epsilon_s = 0\.1 needs a controller with thresholds "
+     r"supervisor\.retry_epsilon_s = 0\.1 needs a controller of the kinds "
      r"\('robust', 'robust_tracking'\), got controller\.kind = 'classical'"),
+    ("supervisor: {validation: true, reaction: replan, retry_natural_frequency: 0.0}\n",
+     r"supervisor\.retry_natural_frequency = 0\.0 must be in \[0\.001, 10000\.0\] rad/s"),
+    ("supervisor: {validation: true, reaction: replan, retry_natural_frequency: fast}\n",
+     r"supervisor\.retry_natural_frequency = 'fast' must be"),
+    ("supervisor: {validation: true, reaction: none, retry_natural_frequency: 30.0}\n",
+     r"supervisor\.retry_natural_frequency = 30\.0 applies to supervisor\.reaction = "
+     r"'replan' only \(got 'none'\)"),
     ("supervisor: {validation: 1}\n", r"supervisor\.validation = 1 must be true or false"),
     ("supervisor: {validation: true, acceleration_margin: -1.0}\n",
      r"supervisor\.acceleration_margin = -1\.0 must be in \[0\.0, 100\.0\]"),

@@ -429,3 +429,20 @@ def test_a_bounce_back_is_crossed_when_the_retry_widens_the_blend_band():
     before = log["t"] < widened["start_time_s"]
     np.testing.assert_array_equal(log["actuation"][before],
                                   runs["controller's ε"].log["actuation"][before])
+
+
+@pytest.mark.slow
+def test_a_soft_loop_that_failed_is_retried_stiffer():
+    """Campaign run 0011 (ε = 0.02 under model error, ω = 12 rad/s): the retry with the
+    controller's law bounces back and is held (the test above); so does one at ε = 0.1
+    (the retry study). With supervisor.retry_natural_frequency = 30 rad/s as well the same
+    retry crosses, is validated from the joints (the plant agrees) and ends at the plan's
+    end point, within about the torque of the paper's crossings."""
+    result = _campaign_run("0011", reaction="replan", retry_epsilon=0.1, retry_epsilon_s=0.1,
+                           retry_natural_frequency=30.0)
+    retry, log = result.metrics["retry"], result.log
+    assert (retry["epsilon"], retry["epsilon_s"], retry["natural_frequency"]) == (0.1, 0.1, 30.0)
+    assert retry["outcome"] == "crossed" and retry["true_mode_at_verdict"] == 1
+    assert retry["peak_torque_Nm"] < 2.0
+    assert int(log["assembly_mode"][-1, 0]) == 1
+    np.testing.assert_allclose(log["end_effector_state"][-1, :2], (0.0, 0.15), atol=1e-3)
