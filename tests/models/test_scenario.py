@@ -5,6 +5,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import yaml
 
 from models.config.loading import ConfigError, typed_from_data
 from models.config.scenario import (
@@ -218,3 +219,27 @@ def test_model_robot_is_the_geometry_the_controller_and_planner_believe_in():
     broken.controller.model_robot = RobotConfig(end_effector_mass=-1.0)
     with pytest.raises(ScenarioError, match=r"controller\.model_robot: robot\.end_effector_mass"):
         broken.validate()
+
+
+@pytest.mark.parametrize("kind", ["robust", "robust_tracking"])
+@pytest.mark.parametrize("keys", [
+    {},
+    {"retry_epsilon": 0.1},
+    {"retry_epsilon_s": 0.15, "retry_natural_frequency": 25.0},
+    {"retry_epsilon": 0.1, "retry_epsilon_s": 0.1, "retry_natural_frequency": 30.0},
+])
+def test_the_retry_law_is_the_controllers_with_the_retry_keys(kind, keys):
+    """Two routes: the scenario whose supervisor sets the retry_* keys builds, as its
+    retry law, the law of the same scenario with those values as controller keys."""
+    controller = {"kind": kind, "epsilon": 0.02, "epsilon_s": 0.02, "natural_frequency": 12.0}
+    supervisor = {"validation": True, "reaction": "replan", **keys}
+    setup = load_scenario(data=yaml.safe_dump({"controller": controller,
+                                               "supervisor": supervisor})).validate()
+    if not keys:
+        assert setup.retry_law is None
+        return
+    renamed = {name.removeprefix("retry_"): value for name, value in keys.items()}
+    expected = load_scenario(data=yaml.safe_dump(
+        {"controller": {**controller, **renamed}})).validate().law
+    assert setup.retry_law == expected
+    assert type(setup.retry_law) is type(setup.law) and setup.retry_law != setup.law
