@@ -263,7 +263,7 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
     reaction = setup.scenario.supervisor.reaction
     if reaction == "none":
         return None
-    law = getattr(controller, "retry_law", None)  # the retries' thresholds (a TVLQR: none)
+    law = setup.retry_law  # the retries' law (None: the controller's; never with a TVLQR)
     supervisor = builder.AddNamedSystem("crossing_supervisor", CrossingSupervisor(
         robot=setup.controller_model, reaction=reaction, period=setup.period,
         epsilon=setup.controller.epsilon,

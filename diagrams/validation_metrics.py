@@ -76,8 +76,8 @@ def retry_record(supervisor, log: dict) -> dict | None:
     validated), ``verdict_time_s`` (the last), ``validated_mode`` (the mode the joints
     gave then), ``true_mode_at_verdict`` (the plant's ``sign det A`` there, for
     comparison), ``planner_message`` (when refused) and ``peak_torque_Nm`` since its
-    start. (The five-bar's metrics add the thresholds ``epsilon``, ``epsilon_s`` of the law
-    the retries ran.)"""
+    start. (The five-bar's metrics add ``epsilon``, ``epsilon_s`` and ``natural_frequency``
+    of the law the retries ran.)"""
     states = log.get("supervisor_state")
     if supervisor is None or states is None or not len(states) or states[-1, 11] < 0.5:
         return None
