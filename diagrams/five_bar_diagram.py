@@ -254,7 +254,11 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
         initial_assembly_mode=trajectory.initial_assembly_mode,
         settings=ValidationSettings(
             period=setup.period, counts_per_revolution=sensors.encoder_counts_per_revolution,
-            locus_tolerance=locus_tolerance(setup)),
+            locus_tolerance=locus_tolerance(setup),
+            calibration_geometry=setup.controller.uncertainty.geometry,
+            calibration_encoder_offset=setup.controller.uncertainty.encoder_offset,
+            **({} if setup.scenario.supervisor.kinematic_cue == "reckoned"
+               else {"reckoning_llr_limit": 0.0})),
         acceleration_bound=(margin * trajectory.peak_joint_acceleration(setup.period)
                             if margin > 0.0 and crossings else None)))
     builder.Connect(encoder.GetOutputPort("measured_joint_state"),

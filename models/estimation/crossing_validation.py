@@ -96,6 +96,56 @@ near 0. This is what the crossings after a slow approach needed: there the dynam
 contrast builds slowly (the end-effector's inertial torques are small), while the
 branches have long separated beyond the encoder resolution.
 
+The kinematic cue reckoned through the region (the default, ``reckoning_llr_limit > 0``).
+Inside the region the joints cannot tell the branches apart, but the end-effector's own
+dynamics are regular there (the plant integrates them: ``ẍ = FD(x, ẋ, τ)`` in
+end-effector coordinates, :meth:`FiveBar.forward_dynamics`) and the torque applied is
+known. So from the entry state ``(x_in, v_in)`` the model is integrated under the torques
+the controller commanded (RK4 per period, torque held), which carries the end-effector
+through the locus, or back, as the dynamics take it: ``p(t) = x̂(t)``, against the
+ballistic ``x_in + Δt v_in``. The scale ``e_x`` of its error is propagated with it,
+
+    ė_x = e_v,   ė_v = (Σ_i (ρ_i ∂ẍ/∂ν_i)²)^½ + ρ_w |ẍ̂| + |∂ẍ/∂x| e_x + |∂ẍ/∂ẋ| e_v     (5b)
+
+(``ν`` the relative errors of ``Z_1, Z_2, m`` and of the friction's scale, through
+secants as in eq. 4, with the prior deviations ``ρ_M``, ``ρ_f``; ``ρ_w`` the white part;
+the last two terms the reckoned state's own error fed back through the dynamics,
+Frobenius norms of secant Jacobians: pessimistic where the smoothed friction is steep, at
+a joint's velocity reversal, where the scale can grow past the horizon while the actual
+error stays small), from ``e_x(t_in)`` the entry point's own error
+``e_b`` (below) and ``e_v(t_in)`` that of the velocity's difference over
+``velocity_baseline`` samples plus the bias ``½ b T |ẍ|`` of a mean velocity. Eq. (5)
+then uses ``p = x̂`` and ``σ_k = e_x + e_b``, clipped to ``±ℓ_r``
+(``reckoning_llr_limit``, default the whole threshold), with ``e_b`` the branch points'
+own error where they are read (:func:`branch_position_error`, the larger of the two): the
+angles' noise through ``∂x/∂q`` (a few hundredths of a millimetre at 2^17 counts where
+the robot leaves the region) and the forward geometry's error the declared calibration
+bounds allow, ``|dx| ≤ |(l2_i ((2 + √2) g + l1_i o))_i| / σ_min(A)`` to first order (0
+without bounds; the same two terms start ``e_x`` at the entry). No floor ``σ_0``: every
+error the cue knows of is in ``e_x`` and ``e_b``. The calibration term,
+which near the locus is many millimetres (about 25 mm at ``1/κ = 0.03`` for ±0.2 mm
+and ±0.05° on the paper's robot): under such bounds the cue is all but silent and the
+decisions rest on the dynamic cue. Where the model's dynamics are
+undefined, or once ``e_x`` exceeds :data:`RECKONING_HORIZON`, the reckoning stops and the
+cue keeps its strongest value; it stops too once the test has decided.
+
+Why it may reach the threshold when the ballistic cue may not: its ``σ_k`` is not an
+assumed acceleration bound (``a_max``, about 7 times what slow crossings show) but the
+model's own error, the same nuisance deviations the dynamic cue integrates out, so its
+ratio is a likelihood ratio like the blocks'. It still never decides *against* the
+dynamic cue: at ``ℓ_r`` equal to the threshold a decision needs ``Λ_dyn ≥ 0`` on its
+side, and a wrong cue is overruled by twice the threshold. What it buys: on
+``crossing_validation.yaml`` the slow second crossings at ω = 12 rad/s, which the blocks
+decided 57-77 ms after their window (the robot leaves the region a few ms after the
+window and the branches' inertial contrast builds slowly), are decided as soon as the
+robot leaves (run 0153: at the exit the reckoned position, 39 ms after the entry with
+the model 2-20 % off, is 0.3 mm from the branch the plant is on and 5.5 mm from the
+other). Where the torque is not what moved the robot (a torque that is not the one
+applied, huge near the locus), the feedback terms of eq. (5b) blow the scale up and the
+reckoning stops: the cue falls silent rather than wrong. ``e_x`` is a scale, not a bound:
+the parameters' effects combine as independent 1σ errors, so a plant off by every
+deviation at once (a 2σ event) is reckoned within ``2 e_x``, and the tests check both.
+
 Declaring a failure before the window ends. The assembly mode can change only where
 the distal circles are tangent, i.e. where the joints reach the joint-space image of the
 Type 2 locus: with the elbows ``E_i(q_i) = A_i + l1_i (cos q_i, sin q_i)`` and
@@ -142,6 +192,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.estimation.forward_geometry import calibration_position_error
 from models.mechanisms.five_bar import FiveBar, Type1SingularityError, elbows_kernel
 
 #: What the closed loop does when a planned crossing is not validated (scenario key
@@ -149,6 +200,11 @@ from models.mechanisms.five_bar import FiveBar, Type1SingularityError, elbows_ke
 #: supervisor), ``hold`` hold the end-effector where it is, in the validated mode,
 #: ``replan`` hold, then attempt the failed crossing again, slower.
 SUPERVISOR_REACTIONS = ("none", "hold", "replan")
+#: The validator's kinematic continuity cue (scenario key ``supervisor.kinematic_cue``):
+#: ``reckoned`` the end-effector's dynamics integrated through the ambiguous region under
+#: the commanded torque (eq. 5b), ``ballistic`` a constant-velocity extrapolation within
+#: an acceleration bound (eq. 5, the first version).
+KINEMATIC_CUES = ("reckoned", "ballistic")
 #: How the test treats the friction model's error (:class:`ValidationSettings`).
 FRICTION_TREATMENTS = ("nuisance", "noise")
 
@@ -181,6 +237,11 @@ class BranchPrediction:
 
 #: The step of the secant ``S_h`` (relative parameter change).
 PARAMETER_STEP = 0.05
+#: The reckoned position's error scale [m] beyond which the reckoning stops (eq. 5b): its
+#: cue could no longer tell branches apart that the encoders resolve.
+RECKONING_HORIZON = 0.02
+#: The secant steps of the reckoning's ``∂ẍ/∂x`` [m] and ``∂ẍ/∂ẋ`` [m/s].
+RECKONING_POSITION_STEP, RECKONING_VELOCITY_STEP = 1e-6, 1e-5
 
 
 def scaled_models(model: FiveBar, step: float = PARAMETER_STEP) -> tuple:
@@ -309,10 +370,17 @@ class ValidationSettings:
     the default) or ``noise`` (the first version's test: the friction error
     ``ρ_f |M⁻¹| |f|`` and the inertia error ``ρ_M |a_h|`` added to ``σ_a`` block by block
     as if independent, no nuisance; kept to show why it was slow); ``kinematic_llr_limit``
-    ℓ_k as a fraction of the threshold (0 switches the kinematic cue off),
+    ℓ_k as a fraction of the threshold (the ballistic cue of eq. 5; 0 switches it off),
     ``max_acceleration`` a_max [m/s²],
     ``position_noise`` σ_0 [m] and ``velocity_baseline`` [samples] of the kinematic cue
-    (eq. 5); ``locus_tolerance`` [m] the largest error of the model's locus margin ``δ``
+    (eq. 5); ``reckoning_llr_limit`` ℓ_r as a fraction of the threshold, in [0, 1], of
+    the cue reckoned through the ambiguous region (eq. 5b; 0: the ballistic cue of eq. 5,
+    bounded by ``kinematic_llr_limit`` and ``max_acceleration``, the first version);
+    ``calibration_geometry`` [m] and ``calibration_encoder_offset`` [rad] the declared
+    calibration bounds, which widen that cue's ``σ_k`` by the forward geometry's error
+    they allow at the entry and where it is read
+    (:func:`models.estimation.forward_geometry.calibration_position_error`);
+    ``locus_tolerance`` [m] the largest error of the model's locus margin ``δ``
     (eq. 7) its calibration allows (:func:`models.estimation.forward_geometry.\
 locus_margin_tolerance`; 0: exact geometry): samples with ``δ ≤ locus_tolerance`` may be
     at the robot's locus and restart Λ as the 1/κ gate does, and eq. (8) must keep ``δ``
@@ -336,6 +404,9 @@ locus_margin_tolerance`; 0: exact geometry): samples with ``δ ≤ locus_toleran
     position_noise: float = 5e-4
     velocity_baseline: int = 5
     locus_tolerance: float = 0.0
+    reckoning_llr_limit: float = 1.0
+    calibration_geometry: float = 0.0
+    calibration_encoder_offset: float = 0.0
 
     def __post_init__(self):
         if self.friction_treatment not in FRICTION_TREATMENTS:
@@ -357,6 +428,12 @@ locus_margin_tolerance`; 0: exact geometry): samples with ``δ ≤ locus_toleran
             raise ValueError(f"locus_tolerance must be ≥ 0 m, got {self.locus_tolerance}")
         if not 0.0 < self.block_llr_limit <= 1.0:
             raise ValueError(f"block_llr_limit must be in (0, 1], got {self.block_llr_limit}")
+        for name in ("calibration_geometry", "calibration_encoder_offset"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"{name} must be ≥ 0, got {getattr(self, name)}")
+        if not 0.0 <= self.reckoning_llr_limit <= 1.0:
+            raise ValueError(f"reckoning_llr_limit must be in [0, 1], got "
+                             f"{self.reckoning_llr_limit}")
 
     @property
     def threshold(self) -> float:
@@ -366,6 +443,89 @@ locus_margin_tolerance`; 0: exact geometry): samples with ``δ ≤ locus_toleran
     def angle_step(self) -> float:
         counts = self.counts_per_revolution
         return 0.0 if counts == 0 else 2.0 * math.pi / counts
+
+
+def reckoning_models(model: FiveBar) -> tuple:
+    """The secant models of eq. (5b): :func:`scaled_models` (``Z_1``, ``Z_2``, ``m``) and
+    ``model`` with its friction scaled by ``1 + PARAMETER_STEP``."""
+    return (*scaled_models(model), model.with_model_scale(friction=1.0 + PARAMETER_STEP))
+
+
+def branch_position_error(model: FiveBar, x, q, *, settings: ValidationSettings) -> float:
+    """The error [m] of the forward-geometry point ``x`` of the measured joints ``q``: the
+    angles' noise (``δ/√12``, or ``min_angle_noise`` for ideal encoders) through ``∂x/∂q =
+    −A⁻¹B`` (Frobenius norm), plus the declared calibration's
+    (:func:`models.estimation.forward_geometry.calibration_position_error`). Raises
+    ``ValueError`` on the locus, where ``∂x/∂q`` is undefined."""
+    s = settings
+    angle_noise = max(s.angle_step / math.sqrt(12.0), s.min_angle_noise)
+    columns = [model.end_effector_velocity(x, q, unit) for unit in np.eye(2)]
+    return (angle_noise * math.sqrt(sum(float(c @ c) for c in columns))
+            + calibration_position_error(model, x, q, geometry=s.calibration_geometry,
+                                         encoder_offset=s.calibration_encoder_offset))
+
+
+def reckoning_start(model: FiveBar, position, velocity, q, tau, *, baseline: float,
+                    settings: ValidationSettings) -> tuple | None:
+    """The reckoned state ``(x̂, ẋ̂, e_x, e_v)`` at an entry (eq. 5b): ``position`` [m] on
+    the branch the robot is known to be on at the joints ``q``, ``velocity`` [m/s] a
+    difference over ``baseline`` [s]; ``e_x`` the entry point's
+    :func:`branch_position_error`,
+    ``e_v`` that of the difference plus the bias ``½ baseline |ẍ|`` of a mean velocity
+    (``ẍ`` under ``tau``). ``None`` where ``∂x/∂q`` or the dynamics are undefined."""
+    try:
+        position_error = branch_position_error(model, position, q, settings=settings)
+        acceleration = model.forward_dynamics(position, velocity, tau)
+    except (ValueError, Type1SingularityError):
+        return None
+    velocity_error = (math.sqrt(2.0) * position_error / baseline
+                      + 0.5 * baseline * float(np.linalg.norm(acceleration)))
+    return (np.asarray(position, float), np.asarray(velocity, float), position_error,
+            velocity_error)
+
+
+def reckoning_step(model: FiveBar, state: tuple, tau, *, settings: ValidationSettings,
+                   secants: tuple) -> tuple | None:
+    """One period ``T`` of eq. (5b) from ``state = (x̂, ẋ̂, e_x, e_v)`` under the torque
+    ``tau`` [N·m] held over it: RK4 on the end-effector's forward dynamics of ``model``,
+    and the growth of its error scale (``secants``: :func:`reckoning_models`). ``None`` where
+    the dynamics are undefined (a Type 1 singularity, outside the workspace) or once
+    ``e_x`` exceeds :data:`RECKONING_HORIZON`."""
+    s = settings
+    period = s.period
+    x, v, position_error, velocity_error = state
+    dynamics = model.forward_dynamics
+    try:
+        a1 = dynamics(x, v, tau)
+        v2 = v + 0.5 * period * a1
+        a2 = dynamics(x + 0.5 * period * v, v2, tau)
+        v3 = v + 0.5 * period * a2
+        a3 = dynamics(x + 0.5 * period * v2, v3, tau)
+        v4 = v + period * a3
+        a4 = dynamics(x + period * v3, v4, tau)
+        # The errors θ (Z_1, Z_2, m) and the friction's scale, through their secants.
+        effects = [(other.forward_dynamics(x, v, tau) - a1) / PARAMETER_STEP
+                   for other in secants]
+        # How the reckoned state's own error feeds back: ∂ẍ/∂x and ∂ẍ/∂ẋ (secants).
+        position_gain = math.sqrt(sum(float(d @ d) for d in (
+            (dynamics(x + RECKONING_POSITION_STEP * unit, v, tau) - a1)
+            / RECKONING_POSITION_STEP for unit in np.eye(2))))
+        velocity_gain = math.sqrt(sum(float(d @ d) for d in (
+            (dynamics(x, v + RECKONING_VELOCITY_STEP * unit, tau) - a1)
+            / RECKONING_VELOCITY_STEP for unit in np.eye(2))))
+    except (ValueError, Type1SingularityError):
+        return None
+    spreads = [s.inertia_error] * 3 + [s.friction_error]
+    acceleration_error = (math.sqrt(sum(float(e @ e) * r * r
+                                        for e, r in zip(effects, spreads, strict=True)))
+                          + s.white_inertia_error * float(np.linalg.norm(a1))
+                          + position_gain * position_error + velocity_gain * velocity_error)
+    position_error += period * velocity_error + 0.5 * period**2 * acceleration_error
+    velocity_error += period * acceleration_error
+    if position_error > RECKONING_HORIZON:
+        return None
+    return (x + period / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+            v + period / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4), position_error, velocity_error)
 
 
 @dataclass
@@ -448,6 +608,9 @@ class CrossingModeTest:
     _predicted: dict = field(default_factory=lambda: {1: [], -1: []})
     _evidence: dict = field(default_factory=lambda: {1: _Evidence(), -1: _Evidence()})
     _scaled: tuple | None = None
+    _reckoning: tuple | None = None
+    _last_torque: np.ndarray | None = None
+    _reckoning_models: tuple | None = None
 
     def copy(self) -> CrossingModeTest:
         """An independent copy (the block keeps one per context state)."""
@@ -459,12 +622,14 @@ class CrossingModeTest:
                                  kinematic_llr_term=self.kinematic_llr_term,
                                  _raw_llr=self._raw_llr,
                                  _samples=self._samples, _mode_before=self._mode_before,
-                                 _entry=self._entry, _inside=self._inside)
+                                 _entry=self._entry, _inside=self._inside,
+                                 _reckoning=self._reckoning, _last_torque=self._last_torque)
         clone._history = list(self._history)
         clone._positions = list(self._positions)
         clone._predicted = {h: list(v) for h, v in self._predicted.items()}
         clone._evidence = {h: e.copy() for h, e in self._evidence.items()}
         clone._scaled = self._scaled
+        clone._reckoning_models = self._reckoning_models
         return clone
 
     @property
@@ -503,28 +668,52 @@ class CrossingModeTest:
 
     def kinematic_llr(self, q) -> float:
         """``Λ_k`` of eq. (5) at the joints ``q`` where the robot leaves the ambiguous
-        region (0 without an entry state), unclipped."""
-        if self._entry is None:
+        region (0 without a prediction), unclipped: from the reckoned state (eq. 5b) when
+        ``reckoning_llr_limit > 0``, else from the ballistic extrapolation."""
+        prediction = self._kinematic_prediction()
+        if prediction is None:
             return 0.0
-        s = self.settings
-        t_in, x_in, v_in = self._entry
-        elapsed = self._samples * s.period - t_in
-        prediction = x_in + elapsed * v_in
-        sigma = 0.5 * s.max_acceleration * elapsed**2 + s.position_noise
+        position, sigma, _ = prediction
         try:
             x_plus, x_minus, _ = self.model.forward_geometry_branches(q)
         except ValueError:
             return 0.0
-        return float((np.sum((prediction - x_minus) ** 2) - np.sum((prediction - x_plus) ** 2))
+        if self.settings.reckoning_llr_limit > 0.0:
+            # The branches' own error here: the angles' noise and the declared calibration.
+            try:
+                sigma += max(branch_position_error(self.model, x, q, settings=self.settings)
+                             for x in (x_plus, x_minus))
+            except ValueError:
+                return 0.0
+        return float((np.sum((position - x_minus) ** 2) - np.sum((position - x_plus) ** 2))
                      / (2.0 * sigma**2))
 
+    def _kinematic_prediction(self):
+        """``(p, σ_k, ℓ_k)`` of the kinematic cue now, or ``None``: the reckoned state
+        (eq. 5b, ``None`` once it has stopped) or the ballistic bound (eq. 5)."""
+        s = self.settings
+        if s.reckoning_llr_limit > 0.0:
+            if self._reckoning is None:
+                return None
+            position, _, position_error, _ = self._reckoning
+            return position, position_error, s.reckoning_llr_limit * s.threshold
+        if self._entry is None or s.kinematic_llr_limit == 0.0:
+            return None
+        t_in, x_in, v_in = self._entry
+        elapsed = self._samples * s.period - t_in
+        return (x_in + elapsed * v_in,
+                0.5 * s.max_acceleration * elapsed**2 + s.position_noise,
+                s.kinematic_llr_limit * s.threshold)
+
     def _enter(self):
-        """Remember where (and on which branch) the robot entered the ambiguous region."""
+        """Remember where (and on which branch) the robot entered the ambiguous region,
+        and start reckoning its end-effector from there (eq. 5b)."""
         if self.decision != 0:
             self._mode_before = self.decision
         elif self._mode_before == 0:
             self._mode_before = self.initial_mode
         s = self.settings
+        self._reckoning = None
         if len(self._history) <= s.velocity_baseline:
             self._entry = None
             return
@@ -535,7 +724,24 @@ class CrossingModeTest:
             self._entry = None
             return
         baseline = (len(self._history) - 1) * s.period
-        self._entry = ((self._samples - 1) * s.period, newest, (newest - oldest) / baseline)
+        velocity = (newest - oldest) / baseline
+        self._entry = ((self._samples - 1) * s.period, newest, velocity)
+        if s.reckoning_llr_limit > 0.0 and self._last_torque is not None:
+            self._reckoning = reckoning_start(self.model, newest, velocity, self._history[-1],
+                                              self._last_torque, baseline=baseline,
+                                              settings=s)
+            # The entry is the previous sample's; the torque applied since brings it here.
+            self._advance_reckoning(self._last_torque)
+
+    def _advance_reckoning(self, tau):
+        """One period of the reckoning (eq. 5b) under the torque applied over it."""
+        if self._reckoning is None:
+            return
+        if self._reckoning_models is None:
+            self._reckoning_models = reckoning_models(self.model)
+        self._reckoning = reckoning_step(self.model, self._reckoning, tau,
+                                         settings=self.settings,
+                                         secants=self._reckoning_models)
 
     def restart(self):
         """Drop the evidence (the robot is at the locus: the mode may change)."""
@@ -560,6 +766,16 @@ class CrossingModeTest:
 
     def update(self, q, q_dot, tau) -> int:
         """One sample; returns :attr:`decision` after it."""
+        tau = np.asarray(tau, float)
+        decision = self._update(q, q_dot, tau)
+        if decision != 0:  # decided since the last visit of the locus: the reckoning ends
+            self._reckoning = None
+        else:
+            self._advance_reckoning(tau)
+        self._last_torque = tau
+        return decision
+
+    def _update(self, q, q_dot, tau) -> int:
         s = self.settings
         q = np.asarray(q, float)
         q_dot = np.asarray(q_dot, float)
@@ -576,9 +792,10 @@ class CrossingModeTest:
             self._history = []
             return 0
         self._inside = False
-        if self._entry is not None and s.kinematic_llr_limit > 0.0:
+        prediction = self._kinematic_prediction()
+        if prediction is not None:
             # The kinematic cue (eq. 5): its strongest value since the robot left.
-            limit = s.kinematic_llr_limit * s.threshold
+            limit = prediction[2]
             cue = min(max(self.kinematic_llr(q), -limit), limit)
             if abs(cue) > abs(self.kinematic_llr_term):
                 self.kinematic_llr_term = cue

@@ -112,6 +112,27 @@ def locus_margin_tolerance(robot: FiveBar, *, geometry: float, encoder_offset: f
     return float((4.0 + 2.0 * math.sqrt(2.0)) * geometry + l1 * encoder_offset)
 
 
+def calibration_position_error(robot: FiveBar, x, q, *, geometry: float,
+                               encoder_offset: float) -> float:
+    """The largest change [m], to first order, of the forward-geometry point ``x`` of the
+    joints ``q`` when each base-joint coordinate and link length is off by at most
+    ``geometry`` [m] and each encoder zero by at most ``encoder_offset`` [rad]: the loop
+    closures ``|x − E_i|² = l2_i²`` give ``r_iᵀ dx = r_iᵀ dE_i + l2_i dl2_i`` (``r_i = x −
+    E_i``, the rows of ``A``), with ``|r_iᵀ dE_i| ≤ l2_i (√2 g + g + l1_i o)``, so ``|dx| ≤
+    |(l2_i ((2 + √2) g + l1_i o))_i| / σ_min(A)``. It grows without bound at the Type 2
+    locus, where ``A`` loses rank."""
+    if not (geometry >= 0.0 and encoder_offset >= 0.0):
+        raise ValueError(f"geometry = {geometry} m and encoder_offset = {encoder_offset} rad "
+                         "must be ≥ 0")
+    if geometry == 0.0 and encoder_offset == 0.0:
+        return 0.0
+    a_matrix, _ = robot.kinematic_matrices(x, q)
+    smallest = float(np.linalg.svd(np.asarray(a_matrix, float), compute_uv=False)[-1])
+    rows = [float(l2) * ((2.0 + math.sqrt(2.0)) * geometry + float(l1) * encoder_offset)
+            for l1, l2 in zip(robot.proximal_lengths, robot.distal_lengths, strict=True)]
+    return math.inf if smallest == 0.0 else math.hypot(*rows) / smallest
+
+
 def branch_separation_at_margin(robot: FiveBar, margin: float) -> float:
     """The distance [m] between the two forward-geometry solutions where the locus margin
     is ``margin`` [m] on the aligned side (elbows ``d = l2₁ + l2₂ − margin`` apart): twice

@@ -202,6 +202,10 @@ VALUES = [
     ("supervisor: {validation: 1}\n", r"supervisor\.validation = 1 must be true or false"),
     ("supervisor: {validation: true, acceleration_margin: -1.0}\n",
      r"supervisor\.acceleration_margin = -1\.0 must be in \[0\.0, 100\.0\]"),
+    ("supervisor: {validation: true, kinematic_cue: sideways}\n",
+     r"supervisor\.kinematic_cue = 'sideways' is not one of \('reckoned', 'ballistic'\)"),
+    ("supervisor: {validation: true, kinematic_cue: 1}\n",
+     r"supervisor\.kinematic_cue = 1 must be a string, got a number"),
     ("controller: {period: 0.0}\nsupervisor: {validation: true}\n",
      r"supervisor\.validation = true needs a sampled controller"),
     # sensors

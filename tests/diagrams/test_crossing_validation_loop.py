@@ -223,6 +223,26 @@ def test_a_hold_far_from_the_abandoned_plan_is_not_a_divergence():
     assert plan_error > 1.0
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("cue", ["reckoned", "ballistic"])
+def test_a_late_crossing_is_validated_as_the_robot_leaves_the_locus(cue):
+    """Campaign run 0153 (ε = 0.1, ω = 12 rad/s, model 2-20 % off, 2^17 counts, one sample
+    of delay): the soft loop crosses the locus 16 ms before its second window ends and
+    leaves the ambiguous region a few ms after it. The cue reckoned through the region
+    (eq. 5b) validates the crossing as it leaves, within 10 ms of the window's end; the
+    ballistic cue (eq. 5, at most half the threshold) leaves it to the blocks' inertial
+    contrast, which builds slowly after a slow crossing: 77 ms. Same mode either way."""
+    run = next(r for r in expand_campaign(load_campaign(CAMPAIGN)) if r.run_id == "0153")
+    metrics = simulate(load_scenario_file(text=run.scenario_yaml, overrides=[
+        f"supervisor.kinematic_cue={cue}", "simulation.duration=1.35"])).metrics
+    second = metrics["crossing_validation"][1]
+    assert second["validated"] and second["validated_mode"] == second["true_mode"] == 1
+    if cue == "reckoned":
+        assert 0.0 < second["latency_s"] <= 0.01
+    else:
+        assert second["latency_s"] == pytest.approx(0.077, abs=2e-3)
+
+
 # Draw 0 of calibration_robustness (seed 2017): geometry within 0.2 mm of the nominal
 # model's, encoder zeros within 0.05°. Along the joints of the robot's crossing the model's
 # locus margin stays above 0.3 mm: its 1/κ gate never restarts the test, and at the second
@@ -383,7 +403,7 @@ def test_a_crossing_the_torque_limit_prevented_is_crossed_on_the_slower_retry():
     assert retry["outcome"] == "crossed" and retry["validated"] == 1
     assert retry["true_mode_at_verdict"] == 1 and int(log["assembly_mode"][-1, 0]) == 1
     assert retry["peak_torque_Nm"] <= 1.0 + 1e-9
-    assert 0.0 < retry["verdict_time_s"] - retry["windows_s"][0][1] <= 0.05
+    assert 0.0 <= retry["verdict_time_s"] - retry["windows_s"][0][1] <= 0.05
     np.testing.assert_allclose(log["end_effector_state"][-1, :2], (0.0, 0.15), atol=1e-3)
     assert "attempted crossing 2 again" in metrics["failure"] and not metrics["success"]
     assert "its 1 crossing(s) validated" in metrics["failure"]

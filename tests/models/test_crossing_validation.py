@@ -10,6 +10,7 @@ from pydrake.systems.framework import BasicVector
 
 from blocks.state_estimator import FiveBarStateEstimator
 from models.estimation.crossing_validation import (
+    RECKONING_HORIZON,
     CrossingModeTest,
     ValidationSettings,
     _Evidence,
@@ -17,11 +18,15 @@ from models.estimation.crossing_validation import (
     locus_margin,
     locus_reachable,
     point_mass_joint_acceleration,
+    reckoning_models,
+    reckoning_start,
+    reckoning_step,
     second_difference_weights,
     wald_threshold,
 )
 from models.estimation.forward_geometry import (
     branch_separation_at_margin,
+    calibration_position_error,
     locus_margin_tolerance,
     quantize_angles,
 )
@@ -145,6 +150,124 @@ def _measure(samples, counts):
         measured.append((quantized, velocity))
         previous = quantized
     return measured
+
+
+# ------------------------------------------------------------- the reckoned cue (eq. 5b)
+# A held-torque sequence that carries the end-effector from 10 mm above the locus, at
+# 0.3 m/s towards it, through it (mode +1 to −1) and 8 mm beyond.
+RECKONING_START = (S - 0.01 * DIRECTION, 0.3 * DIRECTION)
+RECKONING_TORQUES = [np.array([0.05 * math.sin(2 * math.pi * k / 40),
+                               -0.04 * math.cos(2 * math.pi * k / 40)]) for k in range(60)]
+
+
+def _held_torque_path(robot, start, torques, period=PERIOD):
+    """End-effector states ``[x, ẋ]`` at every period under ``torques`` held over each one
+    (``robot``'s forward dynamics, DOP853 at rtol 1e-12): the plant's route."""
+    from scipy.integrate import solve_ivp
+    states = [np.concatenate(start)]
+    for tau in torques:
+        solution = solve_ivp(lambda t, s, tau=tau: np.concatenate(
+            [s[2:], robot.forward_dynamics(s[:2], s[2:], tau)]), (0.0, period), states[-1],
+            method="DOP853", rtol=1e-12, atol=1e-14)
+        states.append(solution.y[:, -1])
+    return np.array(states)
+
+
+def _reckon(model, start, torques, settings):
+    """The reckoned states ``(x̂, ẋ̂, e_x, e_v)`` from an exact entry, ``None`` after a stop."""
+    state, states, secants = (*start, 0.0, 0.0), [], reckoning_models(model)
+    for tau in torques:
+        state = None if state is None else reckoning_step(model, state, tau,
+                                                          settings=settings, secants=secants)
+        states.append(state)
+    return states
+
+
+def test_reckoning_through_the_locus_is_the_plants_motion():
+    """With the exact model, RK4 at 1 ms through the locus (the path changes mode) follows
+    the adaptive solver of the same dynamics to 1e-8 m; its error bound grows, but stays
+    below the branches' separation at the end."""
+    truth = _held_torque_path(ROBOT, RECKONING_START, RECKONING_TORQUES)
+    modes = [ROBOT.assembly_mode(s[:2]) for s in truth]
+    assert modes[0] == 1 and modes[-1] == -1
+    states = _reckon(ROBOT, RECKONING_START, RECKONING_TORQUES, ValidationSettings())
+    np.testing.assert_allclose([s[0] for s in states], truth[1:, :2], rtol=0, atol=1e-8)
+    np.testing.assert_allclose([s[1] for s in states], truth[1:, 2:], rtol=0, atol=1e-6)
+    errors = [s[2] for s in states]
+    assert np.all(np.diff(errors) > 0.0)
+    x_plus, x_minus, _ = ROBOT.forward_geometry_branches(ROBOT.inverse_geometry(truth[-1, :2]))
+    assert errors[-1] < 0.5 * np.linalg.norm(x_plus - x_minus)
+
+
+def _plant_off_by(signs, settings):
+    """The robot with each of ``Z_1``, ``Z_2``, ``m`` off by ``ρ_M`` and its friction by
+    ``ρ_f`` (relative to the model, the prior's deviations), signs ``(±1 | 0, ...)``."""
+    return ROBOT.with_model_scale(
+        inertia=(1.0 + settings.inertia_error * signs[0],
+                 1.0 + settings.inertia_error * signs[1]),
+        mass=1.0 + settings.inertia_error * signs[2],
+        friction=1.0 + settings.friction_error * signs[3])
+
+
+ONE_DEVIATION = [tuple(sign if i == j else 0 for i in range(4)) for j in range(4)
+                 for sign in (1, -1)]
+CORNERS = [(1, 1, 1, 1), (1, -1, 1, -1), (-1, 1, -1, 1), (-1, -1, -1, -1), (1, 1, -1, -1),
+           (-1, -1, 1, 1), (1, 1, 1, -1), (-1, -1, -1, 1)]
+
+
+@pytest.mark.parametrize("signs", ONE_DEVIATION + CORNERS)
+def test_reckoning_error_scale_covers_the_plants_deviation(signs):
+    """``e_x`` is the error's scale for the prior's deviations (the parameters' effects
+    combined as independent 1σ errors): with the plant off the model by one deviation
+    the reckoned end-effector stays within ``e_x`` of the plant's; at a corner of the
+    prior's box (all four at once, a 2σ event) within ``2 e_x``."""
+    settings = ValidationSettings()
+    truth = _held_torque_path(_plant_off_by(signs, settings), RECKONING_START,
+                              RECKONING_TORQUES)
+    states = _reckon(ROBOT, RECKONING_START, RECKONING_TORQUES, settings)
+    assert all(s is not None for s in states)
+    scale = 1.0 if sum(map(abs, signs)) == 1 else 2.0
+    errors = [np.linalg.norm(s[0] - x) for s, x in zip(states, truth[1:, :2], strict=True)]
+    assert all(e <= scale * s[2] for e, s in zip(errors, states, strict=True))
+    assert max(errors) > 1e-5  # the plant is off
+
+
+def test_reckoning_stops_where_its_bound_passes_the_horizon():
+    """Under a torque far beyond the robot's (150 N·m held) the bound grows with the
+    acceleration and with its own feedback through ``∂ẍ/∂x``, ``∂ẍ/∂ẋ``; the reckoning
+    stops at the first period where it would pass ``RECKONING_HORIZON``, and stays
+    stopped: the cue falls silent instead of pointing anywhere."""
+    settings = ValidationSettings()
+    states = _reckon(ROBOT, RECKONING_START, [np.array([150.0, -150.0])] * 40, settings)
+    ran = [s for s in states if s is not None]
+    assert 5 < len(ran) < 40 and all(s is None for s in states[len(ran):])
+    assert ran[-1][2] <= RECKONING_HORIZON
+    last = reckoning_step(ROBOT, (*ran[-1][:2], 0.0, 0.0), np.array([150.0, -150.0]),
+                          settings=settings, secants=reckoning_models(ROBOT))
+    assert last is not None  # the stop is the bound's, not the dynamics'
+
+
+def test_reckoning_entry_errors_come_from_the_encoder_step():
+    """``e_x`` at the entry is the angle noise through ``∂x/∂q`` (it grows near the locus,
+    where ``∂x/∂q`` does), ``e_v`` that over the baseline plus the mean-velocity bias."""
+    settings = ValidationSettings(counts_per_revolution=2**17)
+    x, v = RECKONING_START
+    tau = RECKONING_TORQUES[0]
+    entries = []
+    for offset in (0.03, 0.01):
+        point = S - offset * DIRECTION
+        q = ROBOT.inverse_geometry(point)
+        entries.append(reckoning_start(ROBOT, point, v, q, tau, baseline=0.005,
+                                       settings=settings))
+    far, near = entries
+    assert near[2] > far[2] > 0.0
+    step = 2.0 * math.pi / 2**17 / math.sqrt(12.0)
+    q = ROBOT.inverse_geometry(S - 0.01 * DIRECTION)
+    jacobian = np.column_stack([ROBOT.end_effector_velocity(S - 0.01 * DIRECTION, q, unit)
+                                for unit in np.eye(2)])
+    assert near[2] == pytest.approx(step * np.linalg.norm(jacobian), rel=1e-12)
+    bias = 0.5 * 0.005 * np.linalg.norm(ROBOT.forward_dynamics(S - 0.01 * DIRECTION, v, tau))
+    assert near[3] == pytest.approx(math.sqrt(2.0) * near[2] / 0.005 + bias, rel=1e-12)
 
 
 def _kinematic_guess(samples, measured):
@@ -383,6 +506,34 @@ def test_locus_margin_tolerance_bounds_every_calibration_error_in_its_box(geomet
         worst = max(worst, float(change.max()))
     assert worst <= tolerance
     assert worst > tolerance / 4.0
+
+
+@pytest.mark.parametrize("x", [(0.0, 0.15), (-0.03, 0.04), (-0.048, 0.075)])
+def test_calibration_position_error_bounds_the_forward_geometry_in_its_box(x):
+    """The reckoned cue's calibration term: for robots drawn in the box (±0.2 mm) and
+    encoder zeros within ±0.05°, the true robot's forward geometry at the true angles stays
+    within the bound of the model's point at the measured ones (oracle: sampling, on the
+    same branch), and the bound is not loose by more than a few times the worst draw;
+    without bounds it is 0, and it grows towards the locus, where ``A`` loses rank."""
+    geometry, offset = 2e-4, math.radians(0.05)
+    rng = np.random.default_rng(11)
+    q = ROBOT.inverse_geometry(x)
+    mode = ROBOT.assembly_mode(np.asarray(x))
+    bound = calibration_position_error(ROBOT, np.asarray(x), q, geometry=geometry,
+                                       encoder_offset=offset)
+    worst = 0.0
+    for _ in range(300):
+        true_robot = _perturbed(ROBOT, rng, geometry)
+        true_angles = np.asarray(q) - rng.uniform(-offset, offset, size=2)
+        worst = max(worst, float(np.linalg.norm(
+            true_robot.forward_geometry(true_angles, mode) - np.asarray(x))))
+    assert worst <= bound
+    assert worst > bound / 4.0
+    assert calibration_position_error(ROBOT, np.asarray(x), q, geometry=0.0,
+                                      encoder_offset=0.0) == 0.0
+    near = S - 0.002 * DIRECTION
+    assert calibration_position_error(ROBOT, near, ROBOT.inverse_geometry(near),
+                                      geometry=geometry, encoder_offset=offset) > 5.0 * bound
 
 
 def test_locus_margin_tolerance_of_the_distal_lengths_is_exact():
