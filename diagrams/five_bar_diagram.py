@@ -246,6 +246,10 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
     trajectory, sensors = setup.trajectory, setup.sensors
     crossings = list(getattr(trajectory, "crossings", []))
     margin = setup.scenario.supervisor.acceleration_margin
+    tolerance = locus_tolerance(setup)
+    cue = setup.scenario.supervisor.kinematic_cue
+    if cue == "auto":  # the reckoned cue, unless calibration bounds would silence it
+        cue = "ballistic" if tolerance > 0.0 else "reckoned"
     validator = builder.AddNamedSystem("crossing_validator", CrossingValidator(
         model=setup.controller_model, windows=[c.window for c in crossings],
         planned_modes=[trajectory.assembly_mode(c.window[1]) for c in crossings],
@@ -254,11 +258,10 @@ def _add_crossing_validation(builder, setup: ScenarioSetup, *, encoder, controll
         initial_assembly_mode=trajectory.initial_assembly_mode,
         settings=ValidationSettings(
             period=setup.period, counts_per_revolution=sensors.encoder_counts_per_revolution,
-            locus_tolerance=locus_tolerance(setup),
+            locus_tolerance=tolerance,
             calibration_geometry=setup.controller.uncertainty.geometry,
             calibration_encoder_offset=setup.controller.uncertainty.encoder_offset,
-            **({} if setup.scenario.supervisor.kinematic_cue == "reckoned"
-               else {"reckoning_llr_limit": 0.0})),
+            **({} if cue == "reckoned" else {"reckoning_llr_limit": 0.0})),
         acceleration_bound=(margin * trajectory.peak_joint_acceleration(setup.period)
                             if margin > 0.0 and crossings else None)))
     builder.Connect(encoder.GetOutputPort("measured_joint_state"),

@@ -394,30 +394,31 @@ class SupervisorConfig:
     the unplanned mode with joints that cannot reach the Type 2 locus in time unless they
     accelerate beyond this factor times the plan's peak joint acceleration (per joint; eq. 8
     of :mod:`models.estimation.crossing_validation`); 0 waits for the window's end.
-    ``kinematic_cue``: the validator's continuity cue, ``reckoned`` (the default: the
-    end-effector's dynamics on the controller's model integrated through the ambiguous
-    region under the commanded torque, eq. 5b of
-    :mod:`models.estimation.crossing_validation`; it may decide when the dynamic cue does
-    not disagree) or ``ballistic`` (a constant-velocity extrapolation within an assumed
-    acceleration bound, eq. 5; never decides alone). ``reaction`` replan: hold as above,
-    then, back at rest in a decided mode, attempt the failed crossing again from there, with
-    the plan's legs after it, ``retry_time_scale`` (in [1, 10]) times slower, at most
-    ``max_retries`` (0-5) times (:class:`blocks.crossing_supervisor.CrossingSupervisor`;
-    ``simulation.duration`` must leave the slower retry the time it needs). The retries'
-    law, from the first retry attempt on (each key null: the controller's value; only with
-    ``reaction: replan`` and a ``robust`` or ``robust_tracking`` controller):
-    ``retry_epsilon``, ``retry_epsilon_s`` the thresholds ε, ε_s of eqs. (39)/(52), in (0,
-    0.5) (a crossing that bounced back under a low ε, the law's full inverse model close to
-    the locus where the model's error is amplified, is retried with the wider blend band);
-    ``retry_natural_frequency`` ω [rad/s] of the gains (``Kp = ω²``, ``Kd = 2ζω``, the
-    controller's ζ): a soft loop that lags behind the plan and fails at the locus is retried
-    stiffer."""
+    ``kinematic_cue``: the validator's continuity cue, ``reckoned`` (the end-effector's
+    dynamics on the controller's model integrated through the ambiguous region under the
+    commanded torque, eq. 5b of :mod:`models.estimation.crossing_validation`; it may decide
+    when the dynamic cue does not disagree), ``ballistic`` (a constant-velocity
+    extrapolation within an assumed acceleration bound, eq. 5; never decides alone) or
+    ``auto`` (the default: reckoned, unless ``controller.uncertainty`` declares calibration
+    bounds, whose forward-geometry error near the locus would silence it: ballistic).
+    ``reaction`` replan: hold as above, then, back at rest in a decided mode, attempt the
+    failed crossing again from there, with the plan's legs after it, ``retry_time_scale``
+    (in [1, 10]) times slower, at most ``max_retries`` (0-5) times
+    (:class:`blocks.crossing_supervisor.CrossingSupervisor`; ``simulation.duration`` must
+    leave the slower retry the time it needs). The retries' law, from the first retry
+    attempt on (each key null: the controller's value; only with ``reaction: replan`` and a
+    ``robust`` or ``robust_tracking`` controller): ``retry_epsilon``, ``retry_epsilon_s``
+    the thresholds ε, ε_s of eqs. (39)/(52), in (0, 0.5) (a crossing that bounced back under
+    a low ε, the law's full inverse model close to the locus where the model's error is
+    amplified, is retried with the wider blend band); ``retry_natural_frequency`` ω [rad/s]
+    of the gains (``Kp = ω²``, ``Kd = 2ζω``, the controller's ζ): a soft loop that lags
+    behind the plan and fails at the locus is retried stiffer."""
 
     validation: bool = False
     reaction: str = "none"
     stop_deceleration: float = 200.0
     acceleration_margin: float = 2.0
-    kinematic_cue: str = "reckoned"
+    kinematic_cue: str = "auto"
     retry_time_scale: float = 2.0
     max_retries: int = 1
     retry_epsilon: float | None = None

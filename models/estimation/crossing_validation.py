@@ -124,8 +124,10 @@ bounds allow, ``|dx| ≤ |(l2_i ((2 + √2) g + l1_i o))_i| / σ_min(A)`` to fir
 without bounds; the same two terms start ``e_x`` at the entry). No floor ``σ_0``: every
 error the cue knows of is in ``e_x`` and ``e_b``. The calibration term,
 which near the locus is many millimetres (about 25 mm at ``1/κ = 0.03`` for ±0.2 mm
-and ±0.05° on the paper's robot): under such bounds the cue is all but silent and the
-decisions rest on the dynamic cue. Where the model's dynamics are
+and ±0.05° on the paper's robot): under such bounds the cue is all but silent, and the
+loop's default (``supervisor.kinematic_cue: auto``) uses the ballistic cue there instead,
+whose half-threshold prior helps the dynamic cue without ever deciding alone. Where the
+model's dynamics are
 undefined, or once ``e_x`` exceeds :data:`RECKONING_HORIZON`, the reckoning stops and the
 cue keeps its strongest value; it stops too once the test has decided.
 
@@ -203,8 +205,10 @@ SUPERVISOR_REACTIONS = ("none", "hold", "replan")
 #: The validator's kinematic continuity cue (scenario key ``supervisor.kinematic_cue``):
 #: ``reckoned`` the end-effector's dynamics integrated through the ambiguous region under
 #: the commanded torque (eq. 5b), ``ballistic`` a constant-velocity extrapolation within
-#: an acceleration bound (eq. 5, the first version).
-KINEMATIC_CUES = ("reckoned", "ballistic")
+#: an acceleration bound (eq. 5, the first version), ``auto`` the reckoned cue unless
+#: calibration bounds are declared (there its scale, widened by the forward geometry's
+#: error they allow near the locus, silences it), else the ballistic one.
+KINEMATIC_CUES = ("auto", "reckoned", "ballistic")
 #: How the test treats the friction model's error (:class:`ValidationSettings`).
 FRICTION_TREATMENTS = ("nuisance", "noise")
 

@@ -203,7 +203,8 @@ VALUES = [
     ("supervisor: {validation: true, acceleration_margin: -1.0}\n",
      r"supervisor\.acceleration_margin = -1\.0 must be in \[0\.0, 100\.0\]"),
     ("supervisor: {validation: true, kinematic_cue: sideways}\n",
-     r"supervisor\.kinematic_cue = 'sideways' is not one of \('reckoned', 'ballistic'\)"),
+     r"supervisor\.kinematic_cue = 'sideways' is not one of \('auto', 'reckoned', "
+     r"'ballistic'\)"),
     ("supervisor: {validation: true, kinematic_cue: 1}\n",
      r"supervisor\.kinematic_cue = 1 must be a string, got a number"),
     ("controller: {period: 0.0}\nsupervisor: {validation: true}\n",

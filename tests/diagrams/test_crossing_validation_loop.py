@@ -11,7 +11,7 @@ import yaml
 
 from blocks.crossing_supervisor import CrossingSupervisor
 from diagrams.campaign import load_campaign
-from diagrams.mechanisms import load_scenario_file
+from diagrams.mechanisms import load_scenario_file, mechanism_of
 from diagrams.simulation import simulate
 from models.config.campaign import expand_campaign
 from models.mechanisms.five_bar import FiveBar
@@ -241,6 +241,27 @@ def test_a_late_crossing_is_validated_as_the_robot_leaves_the_locus(cue):
         assert 0.0 < second["latency_s"] <= 0.01
     else:
         assert second["latency_s"] == pytest.approx(0.077, abs=2e-3)
+
+
+@pytest.mark.parametrize("uncertainty, cue, reckoned", [
+    ("{}", "auto", True),
+    ("{geometry: 0.0002, encoder_offset: 0.000872665}", "auto", False),
+    ("{geometry: 0.0002, encoder_offset: 0.000872665}", "reckoned", True),
+    ("{}", "ballistic", False),
+])
+def test_the_kinematic_cue_key_sets_the_validators_cue(uncertainty, cue, reckoned):
+    """``supervisor.kinematic_cue``: ``auto`` is the reckoned cue without calibration
+    bounds and the ballistic one with them; the declared bounds reach the validator's
+    settings either way (they widen the reckoned cue where it is asked for)."""
+    setup = load_scenario_file(text="controller: {model_robot: {}, uncertainty: "
+                               + uncertainty + "}\nsupervisor: {validation: true, "
+                               f"kinematic_cue: {cue}}}\n").validate()
+    validator = mechanism_of(setup).build(setup).subsystem("crossing_validator")
+    settings = validator.settings
+    assert (settings.reckoning_llr_limit > 0.0) is reckoned
+    declared = setup.controller.uncertainty
+    assert (settings.calibration_geometry, settings.calibration_encoder_offset) == (
+        declared.geometry, declared.encoder_offset)
 
 
 # Draw 0 of calibration_robustness (seed 2017): geometry within 0.2 mm of the nominal
