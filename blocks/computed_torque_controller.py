@@ -131,11 +131,9 @@ def SingularityRobustComputedTorqueController_(T):
             if self._tracking:
                 return self._compute_tracking(context, law, state, desired, q_ddot_d,
                                               end_effector)
-            result = law.torque(x=end_effector[:2], x_dot=end_effector[2:], q=state[:2],
-                                q_dot=state[2:], q_d=desired[:2], q_dot_d=desired[2:],
-                                q_ddot_d=q_ddot_d)
-            return law_outputs(self, context, result.torque,
-                               (result.sigma, result.sigma_s, result.inverse_condition),
+            tau11, tau21, sigma, sigma_s, inverse_condition = law.sampled_torque(
+                state, desired, q_ddot_d, end_effector)
+            return law_outputs(self, context, (tau11, tau21), (sigma, sigma_s, inverse_condition),
                                lambda: f"estimated state {state}, end-effector {end_effector}")
 
         def _compute_tracking(self, context, law, state, desired, q_ddot_d, end_effector):

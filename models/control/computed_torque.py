@@ -257,31 +257,43 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
     v0, v1 = unpack2(q_dot_d)
     smoothing = (robot.friction_smoothing_velocity if friction_smoothing_velocity is None
                  else friction_smoothing_velocity)
-    scalars = (x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1, v0, v1)
-    if all_floats(scalars):
-        kernel = _computed_torque_on_floats
-        geometry, dynamics = robot.float_geometry_constants, robot.float_dynamics_constants
-    else:
-        kernel = computed_torque_kernel
-        geometry, dynamics = robot.geometry_kernel_constants, robot.dynamics_kernel_constants
     (tau1, tau2, sigma, sigma_s, inverse_condition, kx, ky, xdd1, xdd2, dropped, px1, px2,
-     status) = kernel(geometry, dynamics, code, *scalars, float(epsilon), float(epsilon_s),
-                      float(smoothing))
-    if status == 1.0:
-        raise ValueError(f"computed torque undefined at a Type 1 singularity, x = "
-                         f"{[value_of(v) for v in (x0, x1)]}")
-    if status == 2.0:
-        raise ZeroDivisionError("classical computed torque divides by det A = 0 "
-                                f"at x = {[value_of(v) for v in (x0, x1)]}")
+     _) = _torque_kernel_values(robot, code, (x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1,
+                                              v0, v1), epsilon, epsilon_s, smoothing)
     return ComputedTorque(np.array([tau1, tau2]), sigma, sigma_s, inverse_condition,
                           np.array([kx, ky]), np.array([xdd1, xdd2]), dropped,
                           np.array([px1, px2]) if code == 3 else None)
 
 
+def _torque_kernel_values(robot: FiveBar, code: int, scalars: tuple, epsilon, epsilon_s,
+                          smoothing) -> tuple:
+    """:func:`computed_torque_kernel`'s values for the law ``code`` at ``scalars`` ``(x, ẋ,
+    q, q̇, u, q̇_d)`` (12 scalars): its float route when they are all Python floats, else
+    the generic one; its status turned into the project's errors."""
+    if all_floats(scalars):
+        values = _computed_torque_on_floats(robot.float_geometry_constants,
+                                            robot.float_dynamics_constants, code, *scalars,
+                                            float(epsilon), float(epsilon_s),
+                                            float(smoothing))
+    else:
+        values = computed_torque_kernel(robot.geometry_kernel_constants,
+                                        robot.dynamics_kernel_constants, code, *scalars,
+                                        float(epsilon), float(epsilon_s), float(smoothing))
+    status = values[-1]
+    if status == 1.0:
+        raise ValueError(f"computed torque undefined at a Type 1 singularity, x = "
+                         f"{[value_of(v) for v in scalars[:2]]}")
+    if status == 2.0:
+        raise ZeroDivisionError("classical computed torque divides by det A = 0 "
+                                f"at x = {[value_of(v) for v in scalars[:2]]}")
+    return values
+
+
 @dataclass(frozen=True)
 class ControlLaw:
     """A configured joint-space law: the controller's (possibly imperfect) robot model,
-    ``kind``, gains and thresholds, validated once. :meth:`torque` is the per-tick call."""
+    ``kind``, gains and thresholds, validated once. :meth:`torque` evaluates it;
+    :meth:`sampled_torque` is the controller block's per-tick call of the same."""
 
     model: FiveBar
     kind: str = "robust"
@@ -312,3 +324,26 @@ class ControlLaw:
                                u=u, q_dot_d=q_dot_d, epsilon=self.epsilon,
                                epsilon_s=self.epsilon_s,
                                friction_smoothing_velocity=self.friction_smoothing_velocity)
+
+    def sampled_torque(self, state, desired, desired_acceleration, end_effector) -> tuple:
+        """The controller block's per-tick call: :meth:`torque` on the block's input
+        vectors as flat sequences, ``state = [q; q̇]``, ``desired = [q_d; q̇_d]``,
+        ``desired_acceleration = q̈_d``, ``end_effector = [x; ẋ]``, returning ``(τ11, τ21,
+        σ, σ_s, 1/κ)``. The same outer loop and the same kernel as :meth:`torque`, so the
+        same values (the tests check them equal bit for bit), without the arrays of a
+        :class:`ComputedTorque`."""
+        q0, q1, qd0, qd1 = state
+        qd_0, qd_1, vd0, vd1 = desired
+        a0, a1 = desired_acceleration
+        if self.kind == "pd":
+            a0, a1 = 0.0 * a0, 0.0 * a1
+        u0, u1 = outer_loop_acceleration((q0, q1), (qd0, qd1), (qd_0, qd_1), (vd0, vd1),
+                                         (a0, a1), self.gains)
+        x0, x1, xd0, xd1 = end_effector
+        smoothing = (self.model.friction_smoothing_velocity
+                     if self.friction_smoothing_velocity is None
+                     else self.friction_smoothing_velocity)
+        return _torque_kernel_values(
+            self.model, KIND_CODES[self.kind], (x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1,
+                                                vd0, vd1),
+            self.epsilon, self.epsilon_s, smoothing)[:5]

@@ -4,6 +4,7 @@
 where the classical law blows up; the σ transition and the validation errors."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from models.control.computed_torque import (
 from models.control.generic import check_threshold, proximity_blend, type2_computed_torque
 from models.mechanisms.five_bar import FiveBar
 from models.planning.trajectory import paper_trajectory
+from models.scalar import value_of
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -346,3 +348,60 @@ def test_control_law_is_eq55_then_the_selected_law(kind, paper_plan):
             direct = five_bar_torque(law.model, kind=kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot,
                                      u=q_ddot_d + feedback, q_dot_d=q_dot_d)
             np.testing.assert_allclose(out.torque, direct.torque, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", CONTROLLER_KINDS)
+@pytest.mark.parametrize("robot_name", ["paper", "vertical"])
+@pytest.mark.parametrize("smoothing", [None, 0.05])
+def test_sampled_torque_is_the_torque_bit_for_bit(kind, robot_name, smoothing):
+    """The controller block's per-tick call (flat float lists in, five floats out) gives
+    :meth:`ControlLaw.torque`'s torque and diagnostics exactly, on and 4 mm off the Type 2
+    locus, on floats and on AutoDiffXd (where it takes the generic route)."""
+    from pydrake.autodiffutils import AutoDiffXd
+
+    robot = (FiveBar.paper_prototype() if robot_name == "paper"
+             else FiveBar.vertical_prototype())
+    law = ControlLaw(model=robot, kind=kind, gains=JointGains.from_natural_frequency(20.0, 0.8),
+                     epsilon=0.12, epsilon_s=0.07, friction_smoothing_velocity=smoothing)
+    rng = np.random.default_rng(7)
+    locus = np.concatenate(robot.type2_locus(400))[::60]
+    points = [p + d for p in locus for d in ((0.0, 0.0), (4e-3, 0.0), (0.0, 4e-3))]
+    points = [x for x in points if robot.is_reachable(x) and robot.type1_proximity(x) > 0.05]
+    assert len(points) >= 10
+    for x in points:
+        q = robot.inverse_geometry(x)
+        x_dot = rng.normal(0, 0.3, 2)
+        q_dot = robot.joint_velocity(x, q, x_dot)
+        q_d, q_dot_d = q + rng.normal(0, 0.01, 2), q_dot + rng.normal(0, 0.1, 2)
+        q_ddot_d = rng.normal(0, 5.0, 2)
+        state, desired = [*q, *q_dot], [*q_d, *q_dot_d]
+        end_effector = [*x, *x_dot]
+        inputs = ([float(v) for v in values]
+                  for values in (state, desired, q_ddot_d, end_effector))
+        try:
+            full = law.torque(x=x, x_dot=x_dot, q=q, q_dot=q_dot, q_d=q_d, q_dot_d=q_dot_d,
+                              q_ddot_d=q_ddot_d)
+        except ZeroDivisionError as error:  # the classical law exactly on the locus
+            with pytest.raises(ZeroDivisionError, match=re.escape(str(error))):
+                law.sampled_torque(*inputs)
+            continue
+        expected = (*full.torque, full.sigma, full.sigma_s, full.inverse_condition)
+        fast = law.sampled_torque(*inputs)
+        assert all(type(v) is float for v in fast)
+        assert fast == expected  # the same floats, not merely close
+        generic = law.sampled_torque(*([AutoDiffXd(float(v)) for v in values]
+                                       for values in (state, desired, q_ddot_d, end_effector)))
+        np.testing.assert_allclose([value_of(v) for v in generic], expected, rtol=1e-12,
+                                   atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["robust", "classical"])
+def test_sampled_torque_refuses_what_torque_refuses(kind):
+    """At a Type 1 singularity (arm 1 stretched, ``B11 = 0``) both calls raise the law's
+    error, naming the point."""
+    law = ControlLaw(model=FiveBar.paper_prototype(), kind=kind)
+    x, q, rest = (0.121, 0.0), (0.0, 2.0), (0.0, 0.0)
+    with pytest.raises(ValueError, match=r"Type 1 singularity, x = \[0.121, 0.0\]"):
+        law.torque(x=x, x_dot=rest, q=q, q_dot=rest, q_d=q, q_dot_d=rest, q_ddot_d=rest)
+    with pytest.raises(ValueError, match=r"Type 1 singularity, x = \[0.121, 0.0\]"):
+        law.sampled_torque([*q, *rest], [*q, *rest], list(rest), [*x, *rest])
