@@ -112,12 +112,14 @@ def declare_law_outputs(system, vector_type, outputs, compute, period: float):
     if period > 0.0:
         groups = [system.DeclareDiscreteState(vector_type(np.zeros(size)))
                   for _, size in outputs]
-        bounds = np.cumsum([0] + [size for _, size in outputs])
+        bounds = np.cumsum([0] + [size for _, size in outputs]).tolist()
+        parts = [(group, slice(start, stop))
+                 for group, start, stop in zip(groups, bounds[:-1], bounds[1:], strict=True)]
 
         def update(context, discrete_state):
             values = compute(context)
-            for index, group in enumerate(groups):
-                discrete_state.set_value(group, values[bounds[index]:bounds[index + 1]])
+            for group, part in parts:
+                discrete_state.set_value(group, values[part])
 
         system.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, update)
         system.DeclareInitializationDiscreteUpdateEvent(update)
