@@ -211,7 +211,7 @@ def friction_kernel(dynamics, qd0, qd1, smoothing):
     return f1, f2
 
 
-float_kernel(friction_kernel)
+_friction_on_floats = float_kernel(friction_kernel)
 
 
 def end_effector_acceleration_kernel(geometry, dynamics, x0, x1, xd0, xd1, tau0, tau1,
@@ -1059,8 +1059,10 @@ class FiveBar:
 
     def friction_scalars(self, qd0, qd1, smoothing_velocity=None):
         """:meth:`friction_torque` of the joint rates ``qd0, qd1`` as two scalars (the
-        per-tick path of the laws; :func:`friction_kernel`)."""
+        per-tick path of the laws; :func:`friction_kernel`, compiled on Python floats)."""
         v = self.friction_smoothing_velocity if smoothing_velocity is None else smoothing_velocity
+        if type(qd0) is float and type(qd1) is float:
+            return _friction_on_floats(self.float_dynamics_constants, qd0, qd1, float(v))
         return friction_kernel(self.dynamics_kernel_constants, qd0, qd1, float(v))
 
     def lagrangian_terms(self, q, q_dot) -> LagrangianTerms:

@@ -110,6 +110,22 @@ def test_joint_motion_on_floats_and_autodiff_agree(name):
                                    atol=1e-15)
 
 
+@pytest.mark.parametrize("smoothing", [None, 0.0, 0.05])
+@pytest.mark.parametrize("name", ROBOTS)
+def test_friction_on_floats_and_autodiff_agree(name, smoothing):
+    """The friction's float route (the metrics' feed-forward over a log) against its
+    generic one, both signs, zero and the smoothed band."""
+    robot = ROBOTS[name]
+    rates = np.random.default_rng(5).normal(scale=0.5, size=(200, 2))
+    rates[:3] = [(0.0, 0.0), (1e-4, -1e-4), (-2.0, 3.0)]
+    for qd0, qd1 in rates.tolist():
+        on_floats = robot.friction_scalars(qd0, qd1, smoothing)
+        assert all(type(v) is float for v in on_floats)
+        generic = robot.friction_scalars(AutoDiffXd(qd0), AutoDiffXd(qd1), smoothing)
+        np.testing.assert_allclose([value_of(v) for v in generic], on_floats, rtol=0.0,
+                                   atol=1e-12)
+
+
 @pytest.mark.parametrize("name", ROBOTS)
 def test_estimator_kernels_on_floats_and_autodiff_agree(name):
     """Forward geometry and the velocity estimate, at random states and near the locus
