@@ -5,14 +5,18 @@ machine. Two sections:
 
 - the per-tick model functions on floats, timed with :mod:`timeit` (best of several
   repeats, so the number is the cost of the code, not of the machine's other load): the
-  robust computed-torque law through :meth:`ControlLaw.torque` (eq. 55 + the law) and
-  :func:`five_bar_torque` directly (target ≤ 10 µs a tick), the classical law, and
+  robust computed-torque law through :meth:`ControlLaw.sampled_torque` (the controller
+  block's per-tick call: eq. 55 + the law on the input lists), through
+  :meth:`ControlLaw.torque` (the same on arrays, with the full :class:`ComputedTorque`)
+  and :func:`five_bar_torque` directly, the classical law, and
   :meth:`FiveBar.forward_dynamics` (one derivative evaluation of the plant). Inputs are
-  NumPy float arrays, as a block receives them, on the paper's trajectory away from the
-  locus (σ = 1) and at its crossing (σ = 0);
-- the whole default scenario through :func:`diagrams.simulation.simulate`: wall time and
-  real-time factor (best of several runs, one process), and the accuracy check against a
-  run with a 10× tighter integrator accuracy and step (joint trajectories).
+  on the paper's trajectory away from the locus (σ = 1) and at its crossing (σ = 0);
+- the whole default scenario (:func:`bench_simulation`): its real-time factor and µs a
+  tick (best of several runs, wall and CPU time of ``AdvanceTo``), interleaved with the
+  same Diagram of empty blocks (the framework's floor, :func:`hollow_diagram`) and with
+  the opt-in fixed-step integrator; the accuracy of both against a runge_kutta5 run at
+  accuracy 1e-9 (joint trajectories); and a campaign's throughput
+  (:func:`bench_campaign`, runs per CPU second).
 
 ``--per-block`` instead times each block's Python callbacks in the default run
 (:func:`bench_blocks`): where a tick's time goes.
@@ -65,6 +69,11 @@ def bench_models(*, number: int = 2000, repeat: int = 7) -> dict:
         state = _tick_inputs(plan, t)
         direct = dict(x=state["x"], x_dot=state["x_dot"], q=state["q"], q_dot=state["q_dot"],
                       u=state["q_ddot_d"], q_dot_d=state["q_dot_d"])
+        lists = [[float(v) for v in values] for values in (
+            (*state["q"], *state["q_dot"]), (*state["q_d"], *state["q_dot_d"]),
+            state["q_ddot_d"], (*state["x"], *state["x_dot"]))]
+        results[f"ControlLaw.sampled_torque robust ({where})"] = best_microseconds(
+            lambda lists=lists: law.sampled_torque(*lists), number=number, repeat=repeat)
         results[f"ControlLaw.torque robust ({where})"] = best_microseconds(
             lambda state=state: law.torque(**state), number=number, repeat=repeat)
         results[f"five_bar_torque robust ({where})"] = best_microseconds(
