@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from math import isfinite
+
 import numpy as np
 from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -123,7 +125,9 @@ def SingularityRobustComputedTorqueController_(T):
             """``[τ (2), τ demanded (2), σ, σ_s, 1/κ]`` from the inputs."""
             state, desired, q_ddot_d, end_effector = (
                 port.Eval(context).tolist() for port in self.law_input_ports[:4])
-            if T is float:  # AutoDiffXd values are checked by the torque's own check
+            # AutoDiffXd values are checked by the torque's own check; floats in one pass,
+            # the port named when one is not finite.
+            if T is float and not all(map(isfinite, state + desired + q_ddot_d + end_effector)):
                 require_finite_inputs(self, context, estimated_state=state,
                                       desired_state=desired, desired_acceleration=q_ddot_d,
                                       estimated_end_effector_state=end_effector)

@@ -9,7 +9,7 @@ from pydrake.systems.framework import BasicVector_, LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from blocks.scalar_types import SCALAR_TYPES
-from models.estimation.forward_geometry import quantize_angles
+from models.estimation.forward_geometry import quantize_angle, quantize_angles
 
 
 @TemplateSystem.define("JointEncoder_", T_list=SCALAR_TYPES)
@@ -126,7 +126,7 @@ def JointEncoder_(T):
             """``[quantized q + offsets; q̇]`` of the input, as a list of scalars."""
             sample = self._offset(self._input.Eval(context)).tolist()
             n, counts = self.num_joints, self.counts_per_revolution
-            angles = quantize_angles(sample[:n], counts).tolist() if counts else sample[:n]
+            angles = [quantize_angle(v, counts) for v in sample[:n]] if counts else sample[:n]
             return angles + sample[n:]
 
         def _fill(self, context, discrete_state):

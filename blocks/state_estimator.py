@@ -167,13 +167,14 @@ def FiveBarStateEstimator_(T):
             """Re-anchor the prediction on the current estimate unless the branch choice is
             ambiguous (solutions closer than ``ambiguity_distance``), for at most
             ``max_anchor_age`` seconds."""
-            estimate = self._estimate_cache.Eval(context)
-            memory = context.get_discrete_state(self._memory).CopyToVector()
-            age = value_of(context.get_time() - memory[4])
+            estimate = self._estimate_cache.Eval(context).tolist()
+            anchored = context.get_discrete_state(self._memory).GetAtIndex(4)
+            age = value_of(context.get_time() - anchored)
             if value_of(estimate[5]) >= self.ambiguity_distance or age >= self.max_anchor_age:
                 self._store(context, discrete_state, estimate)
 
         def _store(self, context, discrete_state, estimate):
+            """The memory ``[x, y, ẋ, ẏ, time, mode]`` of ``estimate = [x, y, ẋ, ẏ, mode, …]``."""
             discrete_state.set_value(np.array([*estimate[:4], context.get_time(), estimate[4]]))
 
         def remembered_assembly_mode(self, context) -> int:

@@ -240,11 +240,21 @@ def end_effector_velocity_estimate(robot: FiveBar, x, q, q_dot, x_dot_reference,
     return np.array([x_dot0, x_dot1]), sigma
 
 
-def quantize_angles(q, counts_per_revolution: int):
-    """Encoder quantization: ``Δ round(q/Δ)`` with ``Δ = 2π/counts`` (0 counts = ideal)."""
+def quantize_angle(angle, counts_per_revolution: int):
+    """One encoder reading: ``Δ round(q/Δ)`` with ``Δ = 2π/counts`` (0 counts: ``q``
+    itself). Scalar-generic: on AutoDiffXd the reading of the value, with zero
+    derivatives."""
     if counts_per_revolution == 0:
-        return q
+        return angle
     step = 2.0 * math.pi / counts_per_revolution
     # round() is NumPy's round half to even, exact as an integer; on Python floats it is
     # ten times faster than np.round on a scalar.
-    return np.array([step * round(value_of(v) / step) + 0.0 * v for v in q])
+    return step * round(value_of(angle) / step) + 0.0 * angle
+
+
+def quantize_angles(q, counts_per_revolution: int):
+    """Encoder quantization of every angle of ``q`` (:func:`quantize_angle`), as an array
+    (0 counts = ideal: ``q`` itself)."""
+    if counts_per_revolution == 0:
+        return q
+    return np.array([quantize_angle(v, counts_per_revolution) for v in q])
