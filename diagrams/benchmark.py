@@ -18,15 +18,15 @@ machine. Two sections:
   accuracy 1e-9 (joint trajectories); and a campaign's throughput
   (:func:`bench_campaign`, runs per CPU second).
 
-``--per-block`` instead times each block's Python callbacks in the default run
-(:func:`bench_blocks`): where a tick's time goes.
+``--per-block`` instead times every Python callback of the default run's blocks
+(:mod:`diagrams.callback_timing`, an instrument that also runs on other commits): where a
+tick's time goes.
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
-import importlib
 import time
 import timeit
 
@@ -35,6 +35,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
+from diagrams.callback_timing import print_callbacks, time_callbacks
 from diagrams.campaign import load_campaign
 from diagrams.campaign_worker import run_campaign_row
 from diagrams.five_bar_diagram import build_five_bar_diagram
@@ -255,73 +256,6 @@ def bench_simulation(repeats: int = 5, campaign_runs: int = 12) -> dict:
     return result
 
 
-#: The Python callbacks of the default loop's blocks timed by :func:`bench_blocks`:
-#: (block label, module, class, method); each block's law or model calls run inside them.
-BLOCK_CALLBACKS = (
-    ("plant: derivatives", "blocks.five_bar_plant", "FiveBarPlant", "DoCalcTimeDerivatives"),
-    ("plant: joint_state", "blocks.five_bar_plant", "FiveBarPlant", "_calc_joint_state"),
-    ("trajectory source", "blocks.trajectory_source", "FiveBarTrajectorySource", "_prepare"),
-    ("encoder: sample shift", "blocks.joint_encoder", "JointEncoder", "_shift"),
-    ("encoder: measurement", "blocks.joint_encoder", "JointEncoder", "_calc_measured"),
-    ("state estimator: estimate", "blocks.state_estimator", "FiveBarStateEstimator",
-     "_estimate"),
-    ("state estimator: memory", "blocks.state_estimator", "FiveBarStateEstimator",
-     "_remember"),
-    ("controller", "blocks.computed_torque_controller",
-     "SingularityRobustComputedTorqueController", "_compute"),
-)
-
-
-def bench_blocks(repeats: int = 5) -> dict:
-    """µs per tick (wall clock: run it on a quiet machine) of each block's Python
-    callbacks (:data:`BLOCK_CALLBACKS`, time spent in the callbacks they call excluded)
-    and of everything else (Drake, the output ports' copies, the logger), on the default
-    scenario (each repeat planned afresh; the repeat with the least total is kept).
-    Timing every call adds about 0.1 µs a call:
-    compare the rows with each other and across commits, not with the totals of
-    :func:`bench_simulation`."""
-    totals: dict = {}
-    stack: list = []
-
-    def timed(function, label):
-        def wrapper(*args, **kwargs):
-            stack.append(0.0)
-            start = time.perf_counter()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                elapsed = time.perf_counter() - start
-                inner = stack.pop()
-                totals[label] = totals.get(label, 0.0) + elapsed - inner
-                if stack:
-                    stack[-1] += elapsed
-        return wrapper
-
-    originals = []
-    for label, module, name, method in BLOCK_CALLBACKS:
-        cls = getattr(importlib.import_module(module), name)
-        originals.append((cls, method, getattr(cls, method)))
-        setattr(cls, method, timed(getattr(cls, method), label))
-    try:
-        best = None
-        for _ in range(repeats):
-            setup = load_scenario().validate()
-            totals.clear()
-            config = setup.simulation.simulator_config(setup.period)
-            wall, _, _ = _advance_seconds(build_five_bar_diagram(setup).diagram,
-                                          setup.simulation.duration, config)
-            ticks = setup.simulation.duration / setup.period
-            row = {label: value / ticks * 1e6 for label, value in totals.items()}
-            row["Drake and the rest"] = wall / ticks * 1e6 - sum(row.values())
-            row["total"] = wall / ticks * 1e6
-            if best is None or row["total"] < best["total"]:
-                best = row
-    finally:
-        for cls, method, original in originals:
-            setattr(cls, method, original)
-    return best
-
-
 def print_simulation(result: dict) -> None:
     print("\ndefault scenario (1.6 s simulated, 1 kHz control): best of the runs, "
           "interleaved with its floor and the fixed-step run")
@@ -340,11 +274,14 @@ def main(argv=None) -> int:
     parser.add_argument("--campaign-runs", type=int, default=12,
                         help="runs of paper_robustness timed for the throughput; 0 skips it")
     parser.add_argument("--per-block", action="store_true",
-                        help="only the µs per tick of each block (bench_blocks)")
+                        help="only the µs per tick of each block's callbacks "
+                             "(diagrams.callback_timing)")
+    parser.add_argument("--campaign-run", type=int, default=None,
+                        help="with --per-block: run N of paper_robustness instead of the "
+                             "default scenario")
     args = parser.parse_args(argv)
     if args.per_block:
-        print_table("default scenario, µs per tick by block (each call timed)",
-                    bench_blocks(max(args.simulation_repeats, 1)))
+        print_callbacks(time_callbacks(max(args.simulation_repeats, 1), args.campaign_run))
         return 0
     print_table("models (per call, floats)", bench_models(number=args.number,
                                                            repeat=args.repeat))

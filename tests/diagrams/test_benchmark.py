@@ -1,25 +1,30 @@
-"""The benchmark's instruments (diagrams.benchmark): the floor is the loop's own Diagram
-with every Python block emptied (same systems, ports and wiring; nothing moves), the
-per-block timer names methods the blocks have and accounts for the whole run, and the
-model timings cover every law. Timings themselves are not asserted (speed is measured
-by ``make bench``, never by a timed test)."""
+"""The benchmark's instruments (diagrams.benchmark, diagrams.callback_timing): the floor
+is the loop's own Diagram with every Python block emptied (same systems, ports and wiring;
+nothing moves); the callback timer changes no result, leaves pydrake as it found it, times
+every block's callbacks and accounts for the whole run; the model timings cover every
+law. Timings themselves are not asserted (speed is measured by ``make bench``, never by a
+timed test)."""
 
-import importlib
 import math
 
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import LeafSystem
 
-from diagrams.benchmark import BLOCK_CALLBACKS, bench_blocks, bench_models, hollow_diagram
+from diagrams.benchmark import bench_models, hollow_diagram
+from diagrams.callback_timing import (
+    REST,
+    TIMED_DECLARATIONS,
+    TOTAL,
+    CallbackTimer,
+    by_block,
+    time_callbacks,
+    time_derivatives,
+    timing_declared_callbacks,
+)
 from diagrams.five_bar_diagram import build_five_bar_diagram
 from models.config.scenario import load_scenario
-
-
-@pytest.mark.parametrize("label, module, name, method", BLOCK_CALLBACKS)
-def test_the_per_block_timer_names_methods_the_blocks_have(label, module, name, method):
-    block = getattr(importlib.import_module(module), name)
-    assert callable(getattr(block, method, None)), f"{label}: {name}.{method} is gone"
 
 
 def _wiring(diagram):
@@ -61,13 +66,45 @@ def test_the_model_timings_cover_every_law():
     assert all(math.isfinite(value) and value > 0.0 for value in results.values())
 
 
-@pytest.mark.slow
-def test_the_per_block_rows_account_for_the_whole_run():
-    row = bench_blocks(repeats=1)
-    labels = {label for label, *_ in BLOCK_CALLBACKS}
-    # The default loop's encoder is ideal and wired around: its callbacks never run.
-    assert set(row) == (labels - {"encoder: sample shift", "encoder: measurement"}) | {
-        "Drake and the rest", "total"}
-    assert all(value > 0.0 for value in row.values())
-    assert sum(v for k, v in row.items() if k != "total") == pytest.approx(row["total"],
-                                                                         rel=1e-9)
+def _final_state(diagram, duration):
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(duration)
+    return simulator.get_context().get_continuous_state_vector().CopyToVector()
+
+
+def test_timing_the_callbacks_changes_no_result_and_restores_pydrake():
+    declared = {name: getattr(LeafSystem, name) for name, *_ in TIMED_DECLARATIONS}
+    declared["DeclareCacheEntry"] = LeafSystem.DeclareCacheEntry
+    setup = load_scenario().validate()
+    timer = CallbackTimer()
+    with timing_declared_callbacks(timer):
+        timed = build_five_bar_diagram(setup).diagram
+    restore = time_derivatives(timed, timer)
+    try:
+        timed_state = _final_state(timed, 0.3)
+    finally:
+        for cls, method in restore:
+            cls.DoCalcTimeDerivatives = method
+    assert timer.calls, "nothing was timed"
+    assert {name: getattr(LeafSystem, name) for name in declared} == declared
+    untimed = build_five_bar_diagram(load_scenario().validate()).diagram
+    np.testing.assert_array_equal(timed_state, _final_state(untimed, 0.3))
+
+
+def test_the_callback_rows_account_for_the_whole_run():
+    rows = time_callbacks(repeats=1)
+    blocks = by_block(rows)
+    # Every Python block of the default loop (its ideal encoder is wired around).
+    assert {"five_bar_plant", "trajectory_source", "state_estimator", "controller",
+            REST} <= set(blocks)
+    assert sum(blocks.values()) == pytest.approx(rows[TOTAL][0], rel=1e-9)
+    assert all(us > 0.0 for label, (us, _) in rows.items() if label != "five_bar_plant: "
+               "cache entry")
+    setup = load_scenario().validate()
+    ticks = setup.simulation.duration / setup.period
+    # One sample per period (t = 0 through the end); RK3: three derivatives per step, at
+    # least one step per period.
+    for label in ("controller: periodic update", "trajectory_source: periodic update",
+                  "state_estimator: periodic update"):
+        assert 1.0 <= rows[label][1] <= 1.0 + 2.0 / ticks, label
+    assert rows["five_bar_plant: derivatives"][1] >= 3.0
