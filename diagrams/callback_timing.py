@@ -18,7 +18,9 @@ wall time minus all callbacks: the framework (events, caching, integrator), the 
 copies into C++ and the log sinks. Timing a call adds about 0.2 µs to it: compare rows
 with each other and across commits, not with ``make bench``'s totals. Wall clock: run it
 on a quiet machine (each repeat is built and planned afresh; the repeat with the least
-total is kept). Initialization events are not timed (once a run).
+total is kept). Initialization events are not timed (once a run). ``--untimed`` runs the
+same loop with nothing wrapped: the whole tick's µs and the real-time factor, comparable
+across commits.
 """
 
 from __future__ import annotations
@@ -192,12 +194,39 @@ def _simulator_config(setup):
         return setup.simulation.simulator_config()
 
 
+def _advance(setup, diagram) -> float:
+    """Wall seconds of ``Initialize`` and ``AdvanceTo(duration)`` of a bare Simulator of
+    ``diagram`` with the scenario's SimulatorConfig (no monitor, as ``make bench``)."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(_simulator_config(setup), simulator)
+    start = time.perf_counter()
+    simulator.Initialize()
+    simulator.AdvanceTo(setup.simulation.duration)
+    return time.perf_counter() - start
+
+
+def time_untimed(repeats: int = 5, campaign_run: int | None = None) -> dict:
+    """The same runs as :func:`time_callbacks` with nothing wrapped: ``us_per_tick`` and
+    ``real_time_factor`` of the best of ``repeats`` (each built and planned afresh), the
+    commit-independent measure of a whole tick."""
+    from diagrams.five_bar_diagram import build_five_bar_diagram
+
+    best = None
+    for _ in range(max(int(repeats), 1)):
+        setup = default_setup(campaign_run)
+        wall = _advance(setup, build_five_bar_diagram(setup).diagram)
+        best = wall if best is None else min(best, wall)
+    ticks = setup.simulation.duration / setup.period
+    return {"us_per_tick": best / ticks * 1e6,
+            "real_time_factor": setup.simulation.duration / best}
+
+
 def time_callbacks(repeats: int = 5, campaign_run: int | None = None) -> dict:
     """``{"system: callback": (µs per tick, calls per tick)}`` plus :data:`REST` and
     :data:`TOTAL` (µs per tick, calls 0) for the default scenario (or a
     ``paper_robustness`` run), the repeat with the least total of ``repeats``."""
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
-
     from diagrams.five_bar_diagram import build_five_bar_diagram
 
     timer = CallbackTimer()
@@ -208,13 +237,8 @@ def time_callbacks(repeats: int = 5, campaign_run: int | None = None) -> dict:
             diagram = build_five_bar_diagram(setup).diagram
         restore = time_derivatives(diagram, timer)
         try:
-            simulator = Simulator(diagram)
-            ApplySimulatorConfig(_simulator_config(setup), simulator)
             timer.clear()
-            start = time.perf_counter()
-            simulator.Initialize()
-            simulator.AdvanceTo(setup.simulation.duration)
-            wall = time.perf_counter() - start
+            wall = _advance(setup, diagram)
         finally:
             for cls, method in restore:
                 cls.DoCalcTimeDerivatives = method
@@ -262,7 +286,15 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="runs (best is kept)")
     parser.add_argument("--campaign-run", type=int, default=None,
                         help="time run N of paper_robustness instead of the default scenario")
+    parser.add_argument("--untimed", action="store_true",
+                        help="only the whole tick, nothing wrapped (µs per tick, real-time "
+                             "factor)")
     args = parser.parse_args(argv)
+    if args.untimed:
+        result = time_untimed(args.repeats, args.campaign_run)
+        print(f"{result['us_per_tick']:.1f} µs per tick, real-time factor "
+              f"{result['real_time_factor']:.2f} (best of {max(args.repeats, 1)})")
+        return 0
     print_callbacks(time_callbacks(args.repeats, args.campaign_run))
     return 0
 

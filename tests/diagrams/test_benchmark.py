@@ -6,6 +6,7 @@ law. Timings themselves are not asserted (speed is measured by ``make bench``, n
 timed test)."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from diagrams.callback_timing import (
     TOTAL,
     CallbackTimer,
     by_block,
+    main,
     time_callbacks,
     time_derivatives,
     timing_declared_callbacks,
@@ -108,3 +110,14 @@ def test_the_callback_rows_account_for_the_whole_run():
                   "state_estimator: periodic update"):
         assert 1.0 <= rows[label][1] <= 1.0 + 2.0 / ticks, label
     assert rows["five_bar_plant: derivatives"][1] >= 3.0
+
+
+def test_the_untimed_tick_on_a_campaign_run(capsys):
+    # Run 0 of paper_robustness: 2^17-count encoders with a sample of delay (the encoder's
+    # shift in the loop), nothing wrapped; µs per tick × real-time factor = the period.
+    assert main(["--untimed", "--repeats", "1", "--campaign-run", "0"]) == 0
+    found = re.fullmatch(r"([0-9.]+) µs per tick, real-time factor ([0-9.]+) \(best of 1\)",
+                         capsys.readouterr().out.strip())
+    assert found, "unexpected output"
+    us, factor = map(float, found.groups())
+    assert us > 0.0 and us * factor == pytest.approx(1e3, rel=0.02)  # period 1 ms [µs]
