@@ -126,8 +126,7 @@ def JointEncoder_(T):
             """``[quantized q + offsets; q̇]`` of the input, as a list of scalars."""
             sample = self._offset(self._input.Eval(context)).tolist()
             n, counts = self.num_joints, self.counts_per_revolution
-            angles = [quantize_angle(v, counts) for v in sample[:n]] if counts else sample[:n]
-            return angles + sample[n:]
+            return [quantize_angle(v, counts) for v in sample[:n]] + sample[n:]
 
         def _fill(self, context, discrete_state):
             self._store(discrete_state, self._sample(context) * (self.delay_samples + 1))

@@ -31,11 +31,10 @@ import time
 import timeit
 
 import numpy as np
-from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
-from diagrams.callback_timing import print_callbacks, time_callbacks
+from diagrams.callback_timing import advance_seconds, print_callbacks, time_callbacks
 from diagrams.campaign import load_campaign
 from diagrams.campaign_worker import run_campaign_row
 from diagrams.five_bar_diagram import build_five_bar_diagram
@@ -178,17 +177,6 @@ def hollow_diagram(closed_loop):
     return builder.Build()
 
 
-def _advance_seconds(diagram, duration: float, config) -> tuple[float, float, object]:
-    """``(wall, CPU)`` seconds of ``Simulator.AdvanceTo(duration)`` on ``diagram`` with
-    ``config``, and the Simulator."""
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(config, simulator)
-    wall, cpu = time.perf_counter(), time.process_time()
-    simulator.Initialize()
-    simulator.AdvanceTo(duration)
-    return time.perf_counter() - wall, time.process_time() - cpu, simulator
-
-
 def _joint_difference(log, reference) -> float:
     q, q_ref = log["joint_state"][:, :2], reference["joint_state"][:, :2]
     n = min(len(q), len(q_ref))
@@ -229,11 +217,11 @@ def bench_simulation(repeats: int = 5, campaign_runs: int = 12) -> dict:
     for _ in range(repeats):
         # Each repeat validates and plans afresh: the plan's memoized references
         # (CrossingTrajectory.references) are cold, as in a single run.
-        times["default"].append(_advance_seconds(
-            build_five_bar_diagram(setup.scenario.validate()).diagram, duration, config)[:2])
-        times["floor"].append(_advance_seconds(floor, duration, config)[:2])
-        times["fixed_step"].append(_advance_seconds(
-            build_five_bar_diagram(fixed.validate()).diagram, duration, fixed_config)[:2])
+        times["default"].append(advance_seconds(
+            build_five_bar_diagram(setup.scenario.validate()).diagram, duration, config))
+        times["floor"].append(advance_seconds(floor, duration, config))
+        times["fixed_step"].append(advance_seconds(
+            build_five_bar_diagram(fixed.validate()).diagram, duration, fixed_config))
     default, fixed_run = simulate(setup), simulate(fixed_setup)
     tight = simulate(reference.validate())
     result = {}

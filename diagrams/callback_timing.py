@@ -194,17 +194,22 @@ def _simulator_config(setup):
         return setup.simulation.simulator_config()
 
 
-def _advance(setup, diagram) -> float:
-    """Wall seconds of ``Initialize`` and ``AdvanceTo(duration)`` of a bare Simulator of
-    ``diagram`` with the scenario's SimulatorConfig (no monitor, as ``make bench``)."""
+def advance_seconds(diagram, duration: float, config) -> tuple[float, float]:
+    """``(wall, CPU)`` seconds of ``Initialize`` and ``AdvanceTo(duration)`` of a bare
+    Simulator of ``diagram`` with ``config`` (no monitor, as ``make bench``)."""
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(_simulator_config(setup), simulator)
-    start = time.perf_counter()
+    ApplySimulatorConfig(config, simulator)
+    wall, cpu = time.perf_counter(), time.process_time()
     simulator.Initialize()
-    simulator.AdvanceTo(setup.simulation.duration)
-    return time.perf_counter() - start
+    simulator.AdvanceTo(duration)
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def _advance(setup, diagram) -> float:
+    """Wall seconds of :func:`advance_seconds` with the scenario's duration and config."""
+    return advance_seconds(diagram, setup.simulation.duration, _simulator_config(setup))[0]
 
 
 def time_untimed(repeats: int = 5, campaign_run: int | None = None) -> dict:

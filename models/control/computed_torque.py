@@ -255,21 +255,23 @@ def five_bar_torque(robot: FiveBar, *, kind: str, x, x_dot, q, q_dot, u, q_dot_d
     qd0, qd1 = unpack2(q_dot)
     u0, u1 = unpack2(u)
     v0, v1 = unpack2(q_dot_d)
-    smoothing = (robot.friction_smoothing_velocity if friction_smoothing_velocity is None
-                 else friction_smoothing_velocity)
     (tau1, tau2, sigma, sigma_s, inverse_condition, kx, ky, xdd1, xdd2, dropped, px1, px2,
      _) = _torque_kernel_values(robot, code, (x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1,
-                                              v0, v1), epsilon, epsilon_s, smoothing)
+                                              v0, v1), epsilon, epsilon_s,
+                                friction_smoothing_velocity)
     return ComputedTorque(np.array([tau1, tau2]), sigma, sigma_s, inverse_condition,
                           np.array([kx, ky]), np.array([xdd1, xdd2]), dropped,
                           np.array([px1, px2]) if code == 3 else None)
 
 
 def _torque_kernel_values(robot: FiveBar, code: int, scalars: tuple, epsilon, epsilon_s,
-                          smoothing) -> tuple:
+                          friction_smoothing_velocity: float | None) -> tuple:
     """:func:`computed_torque_kernel`'s values for the law ``code`` at ``scalars`` ``(x, ẋ,
-    q, q̇, u, q̇_d)`` (12 scalars): its float route when they are all Python floats, else
-    the generic one; its status turned into the project's errors."""
+    q, q̇, u, q̇_d)`` (12 scalars; friction smoothing ``None``: the robot's): its float route
+    when they are all Python floats, else the generic one; its status turned into the
+    project's errors."""
+    smoothing = (robot.friction_smoothing_velocity if friction_smoothing_velocity is None
+                 else friction_smoothing_velocity)
     if all_floats(scalars):
         values = _computed_torque_on_floats(robot.float_geometry_constants,
                                             robot.float_dynamics_constants, code, *scalars,
@@ -316,10 +318,8 @@ class ControlLaw:
     def torque(self, *, x, x_dot, q, q_dot, q_d, q_dot_d, q_ddot_d) -> ComputedTorque:
         """Eq. (55) then the selected inverse dynamics."""
         q, q_dot, q_d = unpack2(q), unpack2(q_dot), unpack2(q_d)
-        q_dot_d, q_ddot_d = unpack2(q_dot_d), unpack2(q_ddot_d)
-        if self.kind == "pd":
-            q_ddot_d = (0.0 * q_ddot_d[0], 0.0 * q_ddot_d[1])
-        u = outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
+        q_dot_d = unpack2(q_dot_d)
+        u = self._commanded_acceleration(q, q_dot, q_d, q_dot_d, unpack2(q_ddot_d))
         return five_bar_torque(self.model, kind=self.kind, x=x, x_dot=x_dot, q=q, q_dot=q_dot,
                                u=u, q_dot_d=q_dot_d, epsilon=self.epsilon,
                                epsilon_s=self.epsilon_s,
@@ -334,16 +334,16 @@ class ControlLaw:
         :class:`ComputedTorque`."""
         q0, q1, qd0, qd1 = state
         qd_0, qd_1, vd0, vd1 = desired
-        a0, a1 = desired_acceleration
-        if self.kind == "pd":
-            a0, a1 = 0.0 * a0, 0.0 * a1
-        u0, u1 = outer_loop_acceleration((q0, q1), (qd0, qd1), (qd_0, qd_1), (vd0, vd1),
-                                         (a0, a1), self.gains)
+        u0, u1 = self._commanded_acceleration((q0, q1), (qd0, qd1), (qd_0, qd_1), (vd0, vd1),
+                                              desired_acceleration)
         x0, x1, xd0, xd1 = end_effector
-        smoothing = (self.model.friction_smoothing_velocity
-                     if self.friction_smoothing_velocity is None
-                     else self.friction_smoothing_velocity)
         return _torque_kernel_values(
             self.model, KIND_CODES[self.kind], (x0, x1, xd0, xd1, q0, q1, qd0, qd1, u0, u1,
                                                 vd0, vd1),
-            self.epsilon, self.epsilon_s, smoothing)[:5]
+            self.epsilon, self.epsilon_s, self.friction_smoothing_velocity)[:5]
+
+    def _commanded_acceleration(self, q, q_dot, q_d, q_dot_d, q_ddot_d) -> tuple:
+        """Eq. (55), ``u`` (pairs of scalars): the PD law drops the feed-forward ``q̈_d``."""
+        if self.kind == "pd":
+            q_ddot_d = (0.0 * q_ddot_d[0], 0.0 * q_ddot_d[1])
+        return outer_loop_acceleration(q, q_dot, q_d, q_dot_d, q_ddot_d, self.gains)
