@@ -2,6 +2,7 @@
 
     python -m diagrams.benchmark --per-block                 # this checkout
     cd OTHER_CHECKOUT && PYTHONPATH=. python THIS_CHECKOUT/diagrams/callback_timing.py
+    python -m diagrams.callback_timing --instructions [--floor]  # counted, not timed
 
 The timer needs no list of the blocks' methods: while the loop is built, it wraps each
 Python callback as its block declares it (``LeafSystem.DeclareVectorOutputPort``,
@@ -21,13 +22,25 @@ on a quiet machine (each repeat is built and planned afresh; the repeat with the
 total is kept). Initialization events are not timed (once a run). ``--untimed`` runs the
 same loop with nothing wrapped: the whole tick's µs and the real-time factor, comparable
 across commits.
+
+``--instructions`` counts instead of timing: it runs the loop once in a child process under
+valgrind's callgrind, which counts the machine instructions executed inside
+``Simulator::AdvanceTo`` (the Python interpreter, pybind11, NumPy, Drake and the compiled
+kernels alike). The count does not depend on what else the machine is doing, so two
+commits are compared without interleaving (``--floor``: the same Diagram with empty blocks,
+:func:`diagrams.benchmark.hollow_diagram`). It needs valgrind (Debian's ``valgrind``) and
+takes about four minutes, nearly all of it pydrake's import under valgrind.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import re
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
 import types
 
@@ -40,6 +53,10 @@ TIMED_DECLARATIONS = (
 )
 #: The row of everything that is not a Python callback, and the run's total.
 REST, TOTAL = "Drake and the rest", "total"
+#: callgrind counts only inside the Simulator's ``AdvanceTo`` (not the import, the build or
+#: ``Initialize``).
+CALLGRIND_OPTIONS = ("--tool=callgrind", "--collect-atstart=no",
+                     "--toggle-collect=*Simulator*AdvanceTo*")
 
 
 class CallbackTimer:
@@ -285,6 +302,77 @@ def print_callbacks(rows: dict) -> None:
     print(f"{TOTAL:52s} {rows[TOTAL][0]:8.2f}")
 
 
+def advance_once(campaign_run: int | None = None, *, floor: bool = False) -> dict:
+    """One run of the loop (the default scenario, or run ``campaign_run`` of
+    ``paper_robustness``; ``floor``: its Diagram with empty blocks), as
+    :func:`count_instructions` counts it: one time-derivative evaluation first, so that the
+    compiled kernels are loaded (Numba reads them from its disk cache at their first call)
+    before ``AdvanceTo``; then ``Initialize`` and ``AdvanceTo`` the duration. Returns
+    ``{"ticks", "final_time", "final_state"}`` (the plant's continuous state)."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+
+    from diagrams.five_bar_diagram import build_five_bar_diagram
+
+    setup = default_setup(campaign_run)
+    closed_loop = build_five_bar_diagram(setup)
+    diagram = closed_loop.diagram
+    if floor:
+        from diagrams.benchmark import hollow_diagram
+        diagram = hollow_diagram(closed_loop)
+    diagram.EvalTimeDerivatives(diagram.CreateDefaultContext())
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(_simulator_config(setup), simulator)
+    simulator.Initialize()
+    simulator.AdvanceTo(setup.simulation.duration)
+    plant = diagram.GetSubsystemByName(closed_loop.plant_name)
+    return {"ticks": round(setup.simulation.duration / setup.period),
+            "final_time": simulator.get_context().get_time(),
+            "final_state": plant.GetMyContextFromRoot(simulator.get_context())
+            .get_continuous_state_vector().CopyToVector()}
+
+
+def collected_instructions(valgrind_report: str) -> int:
+    """The instruction count callgrind reports on standard error (``Collected : N``);
+    ``RuntimeError`` quoting the report's end when it has none (the child failed)."""
+    found = re.findall(r"Collected\s*:\s*([0-9,]+)", valgrind_report)
+    if not found:
+        tail = "\n".join(valgrind_report.strip().splitlines()[-15:])
+        raise RuntimeError(f"callgrind reported no instruction count:\n{tail}")
+    return int(found[-1].replace(",", ""))
+
+
+def count_instructions(campaign_run: int | None = None, *, floor: bool = False,
+                       valgrind: str = "valgrind") -> dict:
+    """Machine instructions per tick of :func:`advance_once`, counted by callgrind in a
+    child process that imports the code this process would (same working directory and
+    ``PYTHONPATH``): ``{"instructions", "ticks", "instructions_per_tick"}``. Raises
+    ``FileNotFoundError`` when ``valgrind`` is not installed."""
+    executable = shutil.which(valgrind)
+    if executable is None:
+        raise FileNotFoundError(f"{valgrind!r} not found: --instructions needs valgrind "
+                                "(Debian: apt-get install valgrind)")
+    child = [sys.executable, __file__, "--advance-once"]
+    if campaign_run is not None:
+        child += ["--campaign-run", str(campaign_run)]
+    if floor:
+        child.append("--floor")
+    with tempfile.TemporaryDirectory() as directory:
+        result = subprocess.run(
+            [executable, *CALLGRIND_OPTIONS,
+             f"--callgrind-out-file={directory}/callgrind.out", *child],
+            capture_output=True, text=True)
+    if result.returncode != 0:
+        raise RuntimeError(f"the counted run failed ({result.returncode}):\n"
+                           + "\n".join(result.stderr.strip().splitlines()[-15:]))
+    instructions = collected_instructions(result.stderr)
+    ticks = re.search(r"^ticks (\d+)$", result.stdout, flags=re.M)
+    if ticks is None:
+        raise RuntimeError(f"the counted run printed no tick count:\n{result.stdout[-2000:]}")
+    ticks = int(ticks.group(1))
+    return {"instructions": instructions, "ticks": ticks,
+            "instructions_per_tick": instructions / ticks}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m diagrams.callback_timing",
                                      description=__doc__.splitlines()[0])
@@ -294,7 +382,27 @@ def main(argv=None) -> int:
     parser.add_argument("--untimed", action="store_true",
                         help="only the whole tick, nothing wrapped (µs per tick, real-time "
                              "factor)")
+    parser.add_argument("--instructions", action="store_true",
+                        help="count the machine instructions per tick under valgrind's "
+                             "callgrind instead of timing (about four minutes)")
+    parser.add_argument("--floor", action="store_true",
+                        help="with --instructions: the same Diagram with empty blocks")
+    parser.add_argument("--advance-once", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.floor and not (args.instructions or args.advance_once):
+        parser.error("--floor counts the empty-block Diagram: it needs --instructions")
+    if args.advance_once:  # the child process --instructions counts
+        print(f"ticks {advance_once(args.campaign_run, floor=args.floor)['ticks']}")
+        return 0
+    if args.instructions:
+        try:
+            result = count_instructions(args.campaign_run, floor=args.floor)
+        except (FileNotFoundError, RuntimeError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        print(f"{result['instructions_per_tick']:,.0f} instructions per tick "
+              f"({result['instructions']:,} in AdvanceTo, {result['ticks']} ticks)")
+        return 0
     if args.untimed:
         result = time_untimed(args.repeats, args.campaign_run)
         print(f"{result['us_per_tick']:.1f} µs per tick, real-time factor "

@@ -1,16 +1,17 @@
 """The benchmark's instruments (diagrams.benchmark, diagrams.callback_timing): the floor
 is the loop's own Diagram with every Python block emptied (same systems, ports and wiring;
 nothing moves); the callback timer changes no result, leaves pydrake as it found it, times
-every block's callbacks and accounts for the whole run; the model timings cover every
-law. Timings themselves are not asserted (speed is measured by ``make bench``, never by a
-timed test)."""
+every block's callbacks and accounts for the whole run; the instruction counter counts the
+scenario's own run and says why when it cannot count; the model timings cover every law.
+Timings themselves are not asserted (speed is measured by ``make bench``, never by a timed
+test)."""
 
 import math
 import re
 
 import numpy as np
 import pytest
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 from pydrake.systems.framework import LeafSystem
 
 from diagrams.benchmark import bench_models, hollow_diagram
@@ -19,7 +20,10 @@ from diagrams.callback_timing import (
     TIMED_DECLARATIONS,
     TOTAL,
     CallbackTimer,
+    advance_once,
     by_block,
+    collected_instructions,
+    count_instructions,
     main,
     time_callbacks,
     time_derivatives,
@@ -121,3 +125,55 @@ def test_the_untimed_tick_on_a_campaign_run(capsys):
     assert found, "unexpected output"
     us, factor = map(float, found.groups())
     assert us > 0.0 and us * factor == pytest.approx(1e3, rel=0.02)  # period 1 ms [µs]
+
+
+@pytest.mark.slow
+def test_the_counted_run_is_the_scenarios_run():
+    # What callgrind counts (--instructions): the whole run of the default scenario, its
+    # kernel warm-up changing nothing; on the floor the plant does not move.
+    run = advance_once()
+    setup = load_scenario().validate()
+    assert run["ticks"] == 1600 and run["final_time"] == setup.simulation.duration
+    loop = build_five_bar_diagram(setup)
+    simulator = Simulator(loop.diagram)
+    ApplySimulatorConfig(setup.simulation.simulator_config(setup.period), simulator)
+    simulator.AdvanceTo(setup.simulation.duration)
+    plant = loop.diagram.GetSubsystemByName(loop.plant_name)
+    np.testing.assert_array_equal(run["final_state"], plant.GetMyContextFromRoot(
+        simulator.get_context()).get_continuous_state_vector().CopyToVector())
+    floor = hollow_diagram(loop)
+    start = floor.GetSubsystemByName(loop.plant_name).GetMyContextFromRoot(
+        floor.CreateDefaultContext()).get_continuous_state_vector().CopyToVector()
+    np.testing.assert_array_equal(advance_once(floor=True)["final_state"], start)
+
+
+def test_callgrinds_count_is_read_from_its_report():
+    report = ("==16603== Events    : Ir\n==16603== Collected : 1200112053\n==16603== \n"
+              "==16603== I   refs:      1,200,112,053\n")
+    assert collected_instructions(report) == 1_200_112_053
+    with pytest.raises(RuntimeError, match="(?s)no instruction count:\n.*Segmentation"):
+        collected_instructions("==1== Process terminating\nSegmentation fault\n")
+
+
+@pytest.mark.parametrize("valgrind, message", [
+    ("true", "callgrind reported no instruction count"),  # ran, counted nothing
+    ("false", r"the counted run failed \(1\)"),
+    ("no-such-valgrind", "'no-such-valgrind' not found: --instructions needs valgrind"),
+])
+def test_the_instruction_counter_says_why_it_could_not_count(valgrind, message):
+    error = FileNotFoundError if valgrind.startswith("no-such") else RuntimeError
+    with pytest.raises(error, match=message):
+        count_instructions(valgrind=valgrind)
+
+
+def test_the_instruction_cli_without_valgrind_is_one_line_and_status_2(monkeypatch, capsys):
+    monkeypatch.setattr("diagrams.callback_timing.shutil.which", lambda name: None)
+    assert main(["--instructions"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: 'valgrind' not found") and "\n" not in err
+
+
+def test_floor_without_instructions_is_refused(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--floor"])
+    assert exit_.value.code == 2 and "--floor" in capsys.readouterr().err
