@@ -1,6 +1,8 @@
 # Two entry points (README): `make demo` runs the paper's experiment, `make test` the suite.
 PYTHON ?= python3.11
 VENV := .venv
+# Test processes (pytest-xdist), a whole test file each: a file's module fixtures run once.
+TEST_WORKERS ?= 2
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
@@ -17,7 +19,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m ruff check .
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 bench: $(STAMP)
 	$(PY) -m diagrams.benchmark
